@@ -1,0 +1,162 @@
+//! The stable diagnostic codes. A code, once shipped, is never renumbered or reused: add new
+//! ones at the end of their stage's range. The letter names the stage (STYLE.md): `P` parse,
+//! `R` resolve, `T` types and shapes, `U` units, `E` structure of the instance tree, `L`
+//! algebraic loops, `S` simulation and study items, `W` warnings.
+
+use super::Severity;
+
+macro_rules! codes {
+    ($( $variant:ident = $text:literal, $severity:ident, $title:literal, $explanation:literal; )*) => {
+        /// A stable diagnostic code (`U001`). `blk explain CODE` prints its explanation.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum Code { $( #[doc = $title] $variant, )* }
+
+        impl Code {
+            /// Every code, in order.
+            pub const ALL: &'static [Code] = &[$(Code::$variant,)*];
+
+            /// The printed code (`U001`).
+            pub fn as_str(self) -> &'static str {
+                match self { $(Code::$variant => $text,)* }
+            }
+
+            /// Severity unless the reporter decides otherwise.
+            pub fn default_severity(self) -> Severity {
+                match self { $(Code::$variant => Severity::$severity,)* }
+            }
+
+            /// One-line title.
+            pub fn title(self) -> &'static str {
+                match self { $(Code::$variant => $title,)* }
+            }
+
+            /// The long explanation `blk explain` prints.
+            pub fn explanation(self) -> &'static str {
+                match self { $(Code::$variant => $explanation,)* }
+            }
+
+            /// Parse a printed code, case-insensitively.
+            pub fn parse(text: &str) -> Option<Code> {
+                let wanted = text.trim().to_ascii_uppercase();
+                Code::ALL.iter().copied().find(|code| code.as_str() == wanted)
+            }
+        }
+    };
+}
+
+codes! {
+    UnexpectedToken = "P001", Error, "unexpected token",
+        "The parser met a token that cannot continue the construct it was reading. The label shows the token and the list of what could come next. The parser recovers at the next statement or item, so every independent syntax error of a file is reported in one run.";
+    UnexpectedEof = "P002", Error, "unexpected end of file",
+        "The file ended inside a construct, usually a block body missing its closing `}` or an expression cut short.";
+    InvalidToken = "P003", Error, "invalid character",
+        "A character that starts no token of the language, for instance `@` or `$`. Identifiers may use any Unicode letters (XID), digits and `_`.";
+    UnterminatedString = "P004", Error, "unterminated string",
+        "A string literal opened with `\"` was not closed before the end of the line. Strings are single-line; escape a quote as `\\\"`.";
+    UnterminatedComment = "P005", Error, "unterminated block comment",
+        "A `/*` comment has no matching `*/`. Block comments nest, so each `/*` needs its own `*/`.";
+    NestingTooDeep = "P006", Error, "nesting too deep",
+        "Brackets, `if` expressions, prefix operators or postfix chains are nested deeper than the language allows (see `docs/language.md`, limits). Split the expression with `let` bindings.";
+    InvalidNumber = "P007", Error, "invalid number",
+        "A number literal that does not denote a finite f64, such as `1e999`.";
+    InvalidUtf8 = "P008", Error, "file is not valid UTF-8",
+        "blk reads source files as UTF-8. Invalid byte sequences were replaced by U+FFFD so that the rest of the file could still be checked.";
+    InvalidUnitSyntax = "P009", Error, "invalid unit expression",
+        "A unit is a product of unit names with optional integer or rational exponents: `m/s^2`, `kg*m^2`, `m^(1/2)`, `s^-1`. A division sign must be followed by a unit name, an exponent by an integer or a parenthesized fraction.";
+    FileTooLarge = "P010", Error, "file too large",
+        "Source files are limited in size (see `docs/language.md`, limits) so that a mistaken input cannot exhaust memory.";
+    UnknownName = "R001", Error, "unknown name",
+        "A name that is not declared in the block, not a constant or block in scope, and not a built-in. The help line suggests the closest name in scope.";
+    DuplicateDefinition = "R002", Error, "duplicate definition",
+        "Two declarations with the same name in one scope: two items in a file (or imported into it), or two params, ports, lets, states or instances in one block.";
+    UnknownModule = "R003", Error, "unknown library module",
+        "`use NAME::…` names a standard-library module that does not exist. `blk lib` lists the modules.";
+    FileNotFound = "R004", Error, "imported file not found",
+        "`use \"path\"` names a file, relative to the importing file, that could not be read.";
+    ImportCycle = "R005", Error, "import cycle",
+        "Files import each other in a cycle. Move the shared blocks into a file that both import.";
+    UnknownPort = "R006", Error, "unknown port",
+        "`instance.port` names a port that the instance's block does not declare.";
+    UnknownItem = "R007", Error, "unknown item in module",
+        "`use module::Name` names an item that the module does not define.";
+    UnknownArgument = "R008", Error, "unknown parameter in instantiation",
+        "An instantiation `Block(name = value)` passes a parameter or input that the block does not declare.";
+    NotABlock = "R009", Error, "not a block",
+        "An instance must be created from a block; this name is something else (a function, a constant or a signal).";
+    NotAssignable = "R010", Error, "cannot be assigned",
+        "Only outputs of the block being defined, inputs of its child instances and (with `der`) its states can be assigned. Params are constant; inputs of the block itself are driven from outside; lets are defined by their `let`.";
+    InvalidPath = "R011", Error, "invalid signal path",
+        "A path in a `sim` or `dispersion` names signals from the model root: `model.child.port`, `model.sats[2].pos.x`. Each step must name an instance, a port, a let, a state or a param.";
+    UnknownFunction = "R012", Error, "unknown function",
+        "A call to a name that is neither a built-in function nor a block in scope.";
+    TypeMismatch = "T001", Error, "type mismatch",
+        "Two sides that must have the same type (scalar, vecN, matRxC, quat or bool) do not. Both types are shown.";
+    ArgumentCount = "T002", Error, "wrong number of arguments",
+        "A built-in function was called with the wrong number of arguments; the help line shows its signature.";
+    InvalidField = "T003", Error, "no such field",
+        "Fields `.x .y .z` select components of vectors (`.w` as well for quaternions, whose scalar part is last). Other values have no fields.";
+    IndexOutOfRange = "T004", Error, "index out of range",
+        "Indices are 1-based and must be constant integers within the shape: `v[1]` … `v[n]`, `m[i, j]`.";
+    ShapeTooLarge = "T005", Error, "vector or matrix too large",
+        "Vector and matrix sizes are limited (see `docs/language.md`, limits) so that a typo cannot allocate gigabytes.";
+    NotBool = "T006", Error, "condition is not boolean",
+        "Conditions of `if`, `and`, `or`, `not` and `stop when` must be boolean; comparisons give booleans.";
+    UnknownType = "T007", Error, "unknown type",
+        "A type is a unit (`m/s`), `vecN<unit>`, `matRxC<unit>` (or `matN<unit>`), `quat` or `bool`.";
+    NotConstant = "T008", Error, "not a constant expression",
+        "Params, constants, defaults, ranges and indices must be computable before the run: from numbers, constants and params only.";
+    InvalidArgument = "T009", Error, "invalid argument",
+        "A built-in function or a setting received an argument of the wrong kind.";
+    UnitMismatch = "U001", Error, "unit mismatch",
+        "Two quantities that are added, compared, assigned or connected have different physical dimensions. Values are stored in SI, so units with the same dimension (km and m) mix freely; different dimensions never do.";
+    UnknownUnit = "U002", Error, "unknown unit",
+        "A unit name that the catalogue does not know. `docs/language.md` lists the units and prefixes.";
+    DerivativeUnit = "U003", Error, "derivative has the wrong unit",
+        "`der x = e` requires e to have the unit of x per second.";
+    InconsistentGeneric = "U004", Error, "inconsistent unit for a generic block",
+        "An instance of a unit-generic block (`block Lag<U>`) is used with two different units for the same unit parameter. Both uses are shown.";
+    DimensionlessRequired = "U005", Error, "dimensionless argument required",
+        "Transcendental functions (sin, exp, log …) take dimensionless arguments; angles are dimensionless (rad = 1), so `sin(30 deg)` works.";
+    ExponentNotConstant = "U006", Error, "exponent of a dimensioned value must be constant",
+        "`x^e` with x carrying a unit needs e to be a constant rational number, so that the unit of the result is known.";
+    UnitOverflow = "U007", Error, "unit exponent out of range",
+        "A unit exponent grew beyond what exact rational arithmetic can hold.";
+    UndrivenInput = "E001", Error, "input not driven",
+        "Every input of every instance must be driven exactly once, by a connection `inst.port = …` or an argument `Block(port = …)`, unless it has a default.";
+    MultipleDrivers = "E002", Error, "signal driven more than once",
+        "An input, output or state derivative has two defining equations. Both are shown; remove one.";
+    UndefinedOutput = "E003", Error, "output not defined",
+        "Every output port of a (non-native) block needs exactly one equation.";
+    RecursiveBlock = "E004", Error, "block instantiates itself",
+        "A block that contains itself, directly or through other blocks, would be infinitely large. The chain of instances is shown.";
+    LimitExceeded = "E005", Error, "model too large",
+        "The instance tree exceeds a limit of depth or number of instances (see `docs/language.md`, limits).";
+    StateWithoutDerivative = "E006", Error, "state without derivative",
+        "Every `state` needs exactly one `der` equation.";
+    DerivativeOfNonState = "E007", Error, "der of something that is not a state",
+        "`der x = …` is only allowed for a `state x` of the same block.";
+    NativeBody = "E008", Error, "native block with equations",
+        "A `native block` declares the interface of a primitive implemented in Rust; it may only contain params and ports.";
+    AlgebraicLoop = "L001", Error, "algebraic loop",
+        "A cycle of signals in which each depends on the previous one with no state or discrete hold in between: the values on it cannot be computed in any order. Insert a state (a lag or integrator) or a delay on one of the hops, or solve the equation by hand.";
+    MissingSetting = "S001", Error, "missing setting",
+        "A `sim` needs `model`, `solver` and `stop`; a `dispersion` needs `sim` and `runs`.";
+    UnknownSetting = "S002", Error, "unknown setting",
+        "A `sim` or `dispersion` statement that the language does not know; the help line lists the known ones.";
+    UnknownSolver = "S003", Error, "unknown solver",
+        "Solvers are `euler(dt)`, `heun(dt)`, `rk4(dt)`, `dopri5(rtol, atol)` and `radau(rtol, atol)`.";
+    UnknownSim = "S004", Error, "unknown sim",
+        "A `dispersion` names a `sim` that is not defined in its file or imported.";
+    UnknownDistribution = "S005", Error, "unknown distribution",
+        "Perturbations are `normal(mean, sd)`, `uniform(low, high)` or `list([v1, v2, …])`; the values carry the unit of the perturbed param.";
+    UnusedLet = "W001", Warning, "unused let",
+        "A `let` binding that nothing reads.";
+    UnusedOutput = "W002", Warning, "unused instance output",
+        "An output of a child instance that nothing reads. Harmless, but often a missed connection.";
+    DanglingDoc = "W003", Warning, "doc comment documents nothing",
+        "A `///` comment must directly precede the item or statement it documents; `//!` documents the file and must come before its first item.";
+    UnusedImport = "W004", Warning, "unused import",
+        "An imported name that nothing in the file uses.";
+    UnusedInput = "W005", Warning, "unused input",
+        "An input port of a block that the block's equations never read.";
+}

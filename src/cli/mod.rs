@@ -1,0 +1,123 @@
+//! The command line: arguments in, exit codes and printed reports out.
+//!
+//! In: `std::env::args`, files through [`DiskLoader`]. Out: rendered diagnostics on stderr
+//! (or JSON on stdout), exit code 0 (clean or warnings), 1 (errors in the model), 2 (usage).
+//! This is the terminal edge: the only place besides `lsp` that renders diagnostics.
+
+mod render;
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+use crate::base::Code;
+use crate::front;
+use crate::resolve::{RootSource, SourceLoader};
+
+pub use render::{render_human, render_json};
+
+/// blk — block-diagram simulation for aerospace engineers.
+#[derive(Debug, Parser)]
+#[command(name = "blk", version, about, disable_help_subcommand = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Check .blk files: syntax, names, types, units, structure and algebraic loops.
+    Check {
+        /// Files to check.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Output format of the diagnostics.
+        #[arg(long, value_enum, default_value_t = Format::Human)]
+        format: Format,
+    },
+    /// Print the long explanation of a diagnostic code (e.g. `blk explain U001`).
+    Explain {
+        /// The code.
+        code: String,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Format {
+    /// Rendered for a terminal.
+    Human,
+    /// One JSON document with every diagnostic.
+    Json,
+}
+
+/// Reads source files from the disk.
+pub struct DiskLoader;
+
+impl SourceLoader for DiskLoader {
+    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+        std::fs::read(path)
+    }
+}
+
+/// Run the CLI.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) => {
+            let _ = error.print();
+            return if error.use_stderr() { ExitCode::from(2) } else { ExitCode::SUCCESS };
+        }
+    };
+    match cli.command {
+        Command::Check { files, format } => check(&files, format),
+        Command::Explain { code } => explain(&code),
+    }
+}
+
+fn check(files: &[PathBuf], format: Format) -> ExitCode {
+    for file in files {
+        if !file.is_file() {
+            eprintln!("error: cannot read `{}`: no such file", file.display());
+            return ExitCode::from(2);
+        }
+    }
+    let roots: Vec<RootSource> = files.iter().cloned().map(RootSource::Path).collect();
+    let analysis = front::analyze(&DiskLoader, &roots);
+    match format {
+        Format::Human => {
+            let text = render_human(analysis.sources(), &analysis.diagnostics, 100);
+            let _ = std::io::stderr().write_all(text.as_bytes());
+            let errors = analysis.diagnostics.iter().filter(|d| d.is_error()).count();
+            let warnings = analysis.diagnostics.len() - errors;
+            if errors > 0 || warnings > 0 {
+                eprintln!("{}", summary(errors, warnings));
+            }
+        }
+        Format::Json => {
+            let json = render_json(analysis.sources(), &analysis.diagnostics);
+            println!("{json}");
+        }
+    }
+    if analysis.has_errors() { ExitCode::from(1) } else { ExitCode::SUCCESS }
+}
+
+/// "2 errors, 1 warning"
+pub fn summary(errors: usize, warnings: usize) -> String {
+    let plural = |count: usize, word: &str| if count == 1 { format!("{count} {word}") } else { format!("{count} {word}s") };
+    format!("{}, {}", plural(errors, "error"), plural(warnings, "warning"))
+}
+
+fn explain(code: &str) -> ExitCode {
+    match Code::parse(code) {
+        Some(code) => {
+            println!("{}: {}\n\n{}", code.as_str(), code.title(), code.explanation());
+            ExitCode::SUCCESS
+        }
+        None => {
+            eprintln!("error: unknown code `{code}`; codes look like P001, U001, L001");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,5 @@
+//! The `blk` binary: everything happens in `blk::cli`.
+
+fn main() -> std::process::ExitCode {
+    blk::cli::main()
+}
