@@ -150,13 +150,13 @@ codes! {
     UnknownDistribution = "S005", Error, "unknown distribution",
         "Perturbations are `normal(mean, sd)`, `uniform(low, high)` or `list([v1, v2, …])`; the values carry the unit of the perturbed param.";
     UnusedLet = "W001", Warning, "unused let",
-        "A `let` binding that nothing reads.";
+        "A `let` binding that nothing reads: the block computes it for nobody. Remove it, or name it with a leading `_` to keep it for logging.";
     UnusedOutput = "W002", Warning, "unused instance output",
-        "An output of a child instance that nothing reads. Harmless, but often a missed connection.";
+        "An output of a child instance that nothing reads. Harmless, but often a missed connection. Name the instance with a leading `_` when its outputs are not needed.";
     DanglingDoc = "W003", Warning, "doc comment documents nothing",
         "A `///` comment must directly precede the item or statement it documents; `//!` documents the file and must come before its first item.";
     UnusedImport = "W004", Warning, "unused import",
-        "An imported name that nothing in the file uses.";
+        "A name imported explicitly (`use module::Name`) that nothing in the file uses. Remove it from the `use`.";
     UnusedInput = "W005", Warning, "unused input",
-        "An input port of a block that the block's equations never read.";
+        "An input port of a block that the block's equations never read, so whatever drives it has no effect. Remove it, or name it with a leading `_`.";
 }

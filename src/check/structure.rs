@@ -138,7 +138,8 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
         }
     }
     for (index, local) in block.locals.iter().enumerate() {
-        if read_locals[index] {
+        // A leading `_` says "unused on purpose".
+        if read_locals[index] || local.name.name.starts_with('_') {
             continue;
         }
         match local.kind {

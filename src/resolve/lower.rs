@@ -417,6 +417,13 @@ impl<'l> Lowering<'l> {
             if instantiation(value).is_some_and(|(callee, _, _)| matches!(self.program.scopes[context.file.0 as usize].get(&callee.name), Some(ItemRef::Block(_)))) {
                 return None; // a duplicate instance name, already reported
             }
+            let is_local = self.program.blocks[id.index()].find_local(&name.name).is_some();
+            if let (false, Some((callee, _, _))) = (is_local, instantiation(value)) {
+                if Builtin::from_name(&callee.name).is_none() {
+                    self.unknown_block(callee, context.file);
+                    return None;
+                }
+            }
             let value = self.expr(value, context);
             return match self.program.blocks[id.index()].find_local(&name.name) {
                 Some(local_id) => {
@@ -477,6 +484,21 @@ impl<'l> Lowering<'l> {
         );
         let _ = self.expr(value, context);
         None
+    }
+
+    fn unknown_block(&mut self, callee: &Ident, file: FileId) {
+        let candidates: Vec<String> = self.program.scopes[file.0 as usize]
+            .items
+            .iter()
+            .filter(|(_, item)| matches!(item, ItemRef::Block(_)))
+            .map(|(name, _)| name.clone())
+            .collect();
+        let mut diagnostic = Diagnostic::new(Code::UnknownName, format!("unknown block `{}`", callee.name), callee.span, "no block of this name in scope");
+        diagnostic = match closest(&callee.name, candidates.iter().map(String::as_str)) {
+            Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
+            None => diagnostic.with_help("define the block in this file or import it with `use`"),
+        };
+        self.diagnostics.push(diagnostic);
     }
 
     fn unknown_instance(&mut self, block: BlockId, name: &Ident) {

@@ -1,2 +1,6 @@
 //! Integration tests: one binary, one module per boundary.
+mod cli;
+mod corpus;
+mod docs;
+mod fixtures;
 mod robustness;
