@@ -44,7 +44,12 @@ pub fn analyze(loader: &dyn SourceLoader, roots: &[RootSource]) -> Analysis {
         (span.file, span.start, span.end)
     });
     diagnostics.dedup();
-    Analysis { loaded, program, checked, diagnostics }
+    Analysis {
+        loaded,
+        program,
+        checked,
+        diagnostics,
+    }
 }
 
 /// Analyze one text with no files behind it (tests, fuzzing). Imports of files fail.
@@ -52,8 +57,17 @@ pub fn analyze_text(name: &str, text: &str) -> Analysis {
     struct NoFiles;
     impl SourceLoader for NoFiles {
         fn read(&self, path: &std::path::Path) -> std::io::Result<Vec<u8>> {
-            Err(std::io::Error::new(std::io::ErrorKind::NotFound, format!("no file system here ({})", path.display())))
+            Err(std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!("no file system here ({})", path.display()),
+            ))
         }
     }
-    analyze(&NoFiles, &[RootSource::Text { name: name.to_string(), text: text.to_string() }])
+    analyze(
+        &NoFiles,
+        &[RootSource::Text {
+            name: name.to_string(),
+            text: text.to_string(),
+        }],
+    )
 }

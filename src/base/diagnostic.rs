@@ -41,12 +41,21 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     /// A diagnostic of `code` (with the code's default severity) at `span`.
-    pub fn new(code: Code, message: impl Into<String>, span: Span, label: impl Into<String>) -> Diagnostic {
+    pub fn new(
+        code: Code,
+        message: impl Into<String>,
+        span: Span,
+        label: impl Into<String>,
+    ) -> Diagnostic {
         Diagnostic {
             severity: code.default_severity(),
             code,
             message: message.into(),
-            labels: vec![Label { span, message: label.into(), primary: true }],
+            labels: vec![Label {
+                span,
+                message: label.into(),
+                primary: true,
+            }],
             notes: Vec::new(),
             help: None,
         }
@@ -54,7 +63,11 @@ impl Diagnostic {
 
     /// Add a secondary label.
     pub fn with_label(mut self, span: Span, message: impl Into<String>) -> Diagnostic {
-        self.labels.push(Label { span, message: message.into(), primary: false });
+        self.labels.push(Label {
+            span,
+            message: message.into(),
+            primary: false,
+        });
         self
     }
 
@@ -72,7 +85,11 @@ impl Diagnostic {
 
     /// The primary span.
     pub fn span(&self) -> Span {
-        self.labels.iter().find(|label| label.primary).map(|label| label.span).unwrap_or_default()
+        self.labels
+            .iter()
+            .find(|label| label.primary)
+            .map(|label| label.span)
+            .unwrap_or_default()
     }
 
     /// True for errors.

@@ -20,7 +20,11 @@ impl Span {
     /// keeps out of reach).
     pub fn new(file: FileId, start: usize, end: usize) -> Span {
         let clamp = |offset: usize| u32::try_from(offset).unwrap_or(u32::MAX);
-        Span { file, start: clamp(start), end: clamp(end.max(start)) }
+        Span {
+            file,
+            start: clamp(start),
+            end: clamp(end.max(start)),
+        }
     }
 
     /// The smallest span covering both (they must be in the same file; otherwise `self`).
@@ -28,7 +32,11 @@ impl Span {
         if self.file != other.file {
             return self;
         }
-        Span { file: self.file, start: self.start.min(other.start), end: self.end.max(other.end) }
+        Span {
+            file: self.file,
+            start: self.start.min(other.start),
+            end: self.end.max(other.end),
+        }
     }
 
     /// Length in bytes.
@@ -90,15 +98,26 @@ impl SourceFile {
                 .filter(|(_, byte)| *byte == b'\n')
                 .map(|(index, _)| u32::try_from(index + 1).unwrap_or(u32::MAX)),
         );
-        SourceFile { name: name.into(), origin, text, line_starts }
+        SourceFile {
+            name: name.into(),
+            origin,
+            text,
+            line_starts,
+        }
     }
 
     /// Line and column of a byte offset (offsets past the end map to the end).
     pub fn line_col(&self, offset: u32) -> LineCol {
         let offset = offset.min(u32::try_from(self.text.len()).unwrap_or(u32::MAX));
-        let line = self.line_starts.partition_point(|start| *start <= offset).saturating_sub(1);
+        let line = self
+            .line_starts
+            .partition_point(|start| *start <= offset)
+            .saturating_sub(1);
         let start = self.line_starts.get(line).copied().unwrap_or(0);
-        LineCol { line: line as u32, column: offset - start }
+        LineCol {
+            line: line as u32,
+            column: offset - start,
+        }
     }
 
     /// Byte offset of the start of a zero-based line, if it exists.
@@ -108,7 +127,9 @@ impl SourceFile {
 
     /// The text of a span (empty if the span does not lie on character boundaries).
     pub fn slice(&self, span: Span) -> &str {
-        self.text.get(span.start as usize..span.end as usize).unwrap_or("")
+        self.text
+            .get(span.start as usize..span.end as usize)
+            .unwrap_or("")
     }
 }
 
@@ -137,7 +158,10 @@ impl SourceMap {
 
     /// All files with their ids.
     pub fn iter(&self) -> impl Iterator<Item = (FileId, &SourceFile)> {
-        self.files.iter().enumerate().map(|(index, file)| (FileId(index as u32), file))
+        self.files
+            .iter()
+            .enumerate()
+            .map(|(index, file)| (FileId(index as u32), file))
     }
 
     /// Number of files.

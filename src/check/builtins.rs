@@ -12,9 +12,12 @@ pub fn signature(func: Builtin) -> &'static str {
     use Builtin::*;
     match func {
         Pi => "pi: 1",
+        Time => "time: s",
         Sqrt => "sqrt(x: U^2) -> U",
         Cbrt => "cbrt(x: U^3) -> U",
-        Exp | Log | Log10 | Sin | Cos | Tan | Sinh | Cosh | Tanh | Asin | Acos | Atan => "f(x: 1) -> 1 (element-wise on vectors)",
+        Exp | Log | Log10 | Sin | Cos | Tan | Sinh | Cosh | Tanh | Asin | Acos | Atan => {
+            "f(x: 1) -> 1 (element-wise on vectors)"
+        }
         Atan2 => "atan2(y: U, x: U) -> 1",
         Abs | Floor | Ceil | Round => "f(x: T) -> T (element-wise)",
         Sign => "sign(x: T<U>) -> T<1>",
@@ -45,10 +48,17 @@ pub fn signature(func: Builtin) -> &'static str {
 }
 
 /// Type a call of a built-in.
-pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(Option<Ty>, Span)], name_span: Span, span: Span) -> Option<Ty> {
+pub fn call(
+    checker: &mut BlockChecker,
+    func: Builtin,
+    exprs: &[Expr],
+    args: &[(Option<Ty>, Span)],
+    name_span: Span,
+    span: Span,
+) -> Option<Ty> {
     use Builtin::*;
     let arity: (usize, usize) = match func {
-        Pi => (0, 0),
+        Pi | Time => (0, 0),
         Atan2 | Hypot | Rem | Modulo | Dot | Cross | Outer | Qmul | Qrot => (2, 2),
         Min | Max => (2, usize::MAX),
         Clamp | Interp => (3, 3),
@@ -56,10 +66,23 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
         _ => (1, 1),
     };
     if args.len() < arity.0 || args.len() > arity.1 {
-        let expected = if arity.0 == arity.1 { arity.0.to_string() } else { format!("at least {}", arity.0) };
+        let expected = if arity.0 == arity.1 {
+            arity.0.to_string()
+        } else {
+            format!("at least {}", arity.0)
+        };
         checker.diagnostics.push(
-            Diagnostic::new(Code::ArgumentCount, format!("`{}` takes {expected} argument(s), found {}", func.name(), args.len()), span, "wrong number of arguments")
-                .with_help(signature(func).to_string()),
+            Diagnostic::new(
+                Code::ArgumentCount,
+                format!(
+                    "`{}` takes {expected} argument(s), found {}",
+                    func.name(),
+                    args.len()
+                ),
+                span,
+                "wrong number of arguments",
+            )
+            .with_help(signature(func).to_string()),
         );
         return None;
     }
@@ -73,9 +96,14 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
         let names = checker.namer();
         let found = show_ty(&types[index], &names);
         checker.diagnostics.push(
-            Diagnostic::new(Code::TypeMismatch, format!("`{}` expects {want}, found {found}", func.name()), spans[index], format!("this is {found}"))
-                .with_label(name_span, "in this call")
-                .with_help(signature(func).to_string()),
+            Diagnostic::new(
+                Code::TypeMismatch,
+                format!("`{}` expects {want}, found {found}", func.name()),
+                spans[index],
+                format!("this is {found}"),
+            )
+            .with_label(name_span, "in this call")
+            .with_help(signature(func).to_string()),
         );
         None
     };
@@ -99,11 +127,20 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
     };
     let same_unit = |checker: &mut BlockChecker, a: usize, b: usize| -> bool {
         let (ua, ub) = (types[a].unit.clone(), types[b].unit.clone());
-        checker.expect_unit(&ub, spans[b], &ua, Some(spans[a]), &format!("`{}`", func.name()))
+        checker.expect_unit(
+            &ub,
+            spans[b],
+            &ua,
+            Some(spans[a]),
+            &format!("`{}`", func.name()),
+        )
     };
-    let pow = |unit: &UnitTerm, num: i64, den: i64| Rational::new(num, den).and_then(|r| unit.checked_pow(r));
+    let pow = |unit: &UnitTerm, num: i64, den: i64| {
+        Rational::new(num, den).and_then(|r| unit.checked_pow(r))
+    };
     match func {
         Pi => Some(Ty::number()),
+        Time => Some(Ty::scalar(UnitTerm::known(crate::units::Dimension::TIME))),
         Sqrt | Cbrt => {
             if !types[0].shape.is_numeric() || types[0].shape == Shape::Quat {
                 return bad(checker, 0, "a number, vector or matrix");
@@ -112,7 +149,10 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
             Some(types[0].with_unit(unit))
         }
         Exp | Log | Log10 | Sin | Cos | Tan | Sinh | Cosh | Tanh | Asin | Acos | Atan => {
-            if !matches!(types[0].shape, Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)) {
+            if !matches!(
+                types[0].shape,
+                Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)
+            ) {
                 return bad(checker, 0, "a number");
             }
             dimensionless(checker, 0);
@@ -129,22 +169,26 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
             Some(Ty::number())
         }
         Abs | Floor | Ceil | Round => {
-            if !matches!(types[0].shape, Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)) {
+            if !matches!(
+                types[0].shape,
+                Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)
+            ) {
                 return bad(checker, 0, "a number, vector or matrix");
             }
             Some(types[0].clone())
         }
         Sign => {
-            if !matches!(types[0].shape, Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)) {
+            if !matches!(
+                types[0].shape,
+                Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)
+            ) {
                 return bad(checker, 0, "a number, vector or matrix");
             }
             Some(types[0].with_unit(UnitTerm::ONE))
         }
         Min | Max | Clamp | Hypot | Rem | Modulo => {
-            for index in 0..types.len() {
-                if types[index].shape != Shape::Scalar {
-                    return bad(checker, index, "scalars");
-                }
+            if let Some(index) = types.iter().position(|ty| ty.shape != Shape::Scalar) {
+                return bad(checker, index, "scalars");
             }
             for index in 1..types.len() {
                 same_unit(checker, 0, index);
@@ -162,24 +206,35 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
             _ => bad(checker, 0, "a vector"),
         },
         Dot => match (types[0].shape, types[1].shape) {
-            (Shape::Vector(a), Shape::Vector(b)) if a == b => Some(Ty::scalar(types[0].unit.checked_mul(&types[1].unit)?)),
+            (Shape::Vector(a), Shape::Vector(b)) if a == b => {
+                Some(Ty::scalar(types[0].unit.checked_mul(&types[1].unit)?))
+            }
             (Shape::Vector(_), _) => bad(checker, 1, "a vector of the same length"),
             _ => bad(checker, 0, "a vector"),
         },
         Cross => match (types[0].shape, types[1].shape) {
-            (Shape::Vector(3), Shape::Vector(3)) => Some(Ty { shape: Shape::Vector(3), unit: types[0].unit.checked_mul(&types[1].unit)? }),
+            (Shape::Vector(3), Shape::Vector(3)) => Some(Ty {
+                shape: Shape::Vector(3),
+                unit: types[0].unit.checked_mul(&types[1].unit)?,
+            }),
             (Shape::Vector(3), _) => bad(checker, 1, "a vec3"),
             _ => bad(checker, 0, "a vec3"),
         },
         Outer => match (types[0].shape, types[1].shape) {
             (Shape::Vector(r), Shape::Vector(c)) if u64::from(r) * u64::from(c) <= MAX_ELEMENTS => {
-                Some(Ty { shape: Shape::Matrix(r, c), unit: types[0].unit.checked_mul(&types[1].unit)? })
+                Some(Ty {
+                    shape: Shape::Matrix(r, c),
+                    unit: types[0].unit.checked_mul(&types[1].unit)?,
+                })
             }
             (Shape::Vector(_), _) => bad(checker, 1, "a vector"),
             _ => bad(checker, 0, "a vector"),
         },
         Transpose => match types[0].shape {
-            Shape::Matrix(r, c) => Some(types[0].with_unit(types[0].unit.clone())).map(|ty| Ty { shape: Shape::Matrix(c, r), ..ty }),
+            Shape::Matrix(r, c) => Some(types[0].with_unit(types[0].unit.clone())).map(|ty| Ty {
+                shape: Shape::Matrix(c, r),
+                ..ty
+            }),
             _ => bad(checker, 0, "a matrix"),
         },
         Inv => match types[0].shape {
@@ -187,7 +242,9 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
             _ => bad(checker, 0, "a square matrix"),
         },
         Det => match types[0].shape {
-            Shape::Matrix(r, c) if r == c => Some(Ty::scalar(pow(&types[0].unit, i64::from(r), 1)?)),
+            Shape::Matrix(r, c) if r == c => {
+                Some(Ty::scalar(pow(&types[0].unit, i64::from(r), 1)?))
+            }
             _ => bad(checker, 0, "a square matrix"),
         },
         Trace => match types[0].shape {
@@ -195,37 +252,62 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
             _ => bad(checker, 0, "a square matrix"),
         },
         Diag => match types[0].shape {
-            Shape::Vector(n) if u64::from(n) * u64::from(n) <= MAX_ELEMENTS => Some(Ty { shape: Shape::Matrix(n, n), unit: types[0].unit.clone() }),
+            Shape::Vector(n) if u64::from(n) * u64::from(n) <= MAX_ELEMENTS => Some(Ty {
+                shape: Shape::Matrix(n, n),
+                unit: types[0].unit.clone(),
+            }),
             _ => bad(checker, 0, "a vector"),
         },
         Eye => {
             if types[0].shape != Shape::Scalar {
                 return bad(checker, 0, "a constant integer");
             }
-            let value = exprs.first().and_then(|expr| checker.const_value(expr)).and_then(|value| value.scalar());
+            let value = exprs
+                .first()
+                .and_then(|expr| checker.const_value(expr))
+                .and_then(|value| value.scalar());
             match value {
-                Some(n) if n.fract() == 0.0 && n >= 1.0 && n * n <= MAX_ELEMENTS as f64 => Some(Ty { shape: Shape::Matrix(n as u32, n as u32), unit: UnitTerm::ONE }),
+                Some(n) if n.fract() == 0.0 && n >= 1.0 && n * n <= MAX_ELEMENTS as f64 => {
+                    Some(Ty {
+                        shape: Shape::Matrix(n as u32, n as u32),
+                        unit: UnitTerm::ONE,
+                    })
+                }
                 _ => {
                     checker.diagnostics.push(
-                        Diagnostic::new(Code::NotConstant, "`eye` needs a constant whole size", spans[0], "not a constant size")
-                            .with_help(format!("write `eye(3)`; sizes go up to {}", (MAX_ELEMENTS as f64).sqrt())),
+                        Diagnostic::new(
+                            Code::NotConstant,
+                            "`eye` needs a constant whole size",
+                            spans[0],
+                            "not a constant size",
+                        )
+                        .with_help(format!(
+                            "write `eye(3)`; sizes go up to {}",
+                            (MAX_ELEMENTS as f64).sqrt()
+                        )),
                     );
                     None
                 }
             }
         }
         Skew => match types[0].shape {
-            Shape::Vector(3) => Some(Ty { shape: Shape::Matrix(3, 3), unit: types[0].unit.clone() }),
+            Shape::Vector(3) => Some(Ty {
+                shape: Shape::Matrix(3, 3),
+                unit: types[0].unit.clone(),
+            }),
             _ => bad(checker, 0, "a vec3"),
         },
         Qmul => {
-            for index in 0..2 {
-                if types[index].shape != Shape::Quat {
-                    return bad(checker, index, "a quaternion");
-                }
+            if let Some(index) = types.iter().position(|ty| ty.shape != Shape::Quat) {
+                return bad(checker, index, "a quaternion");
+            }
+            for index in [0, 1] {
                 dimensionless(checker, index);
             }
-            Some(Ty { shape: Shape::Quat, unit: UnitTerm::ONE })
+            Some(Ty {
+                shape: Shape::Quat,
+                unit: UnitTerm::ONE,
+            })
         }
         Qconj => match types[0].shape {
             Shape::Quat => Some(types[0].clone()),
@@ -246,44 +328,59 @@ pub fn call(checker: &mut BlockChecker, func: Builtin, exprs: &[Expr], args: &[(
                 return bad(checker, 0, "a quaternion");
             }
             dimensionless(checker, 0);
-            Some(Ty { shape: Shape::Matrix(3, 3), unit: UnitTerm::ONE })
+            Some(Ty {
+                shape: Shape::Matrix(3, 3),
+                unit: UnitTerm::ONE,
+            })
         }
         QuatOf => {
             if types[0].shape != Shape::Matrix(3, 3) {
                 return bad(checker, 0, "a mat3");
             }
             dimensionless(checker, 0);
-            Some(Ty { shape: Shape::Quat, unit: UnitTerm::ONE })
+            Some(Ty {
+                shape: Shape::Quat,
+                unit: UnitTerm::ONE,
+            })
         }
         QuatLit => {
-            for index in 0..4 {
-                if types[index].shape != Shape::Scalar {
-                    return bad(checker, index, "scalars");
-                }
+            if let Some(index) = types.iter().position(|ty| ty.shape != Shape::Scalar) {
+                return bad(checker, index, "scalars");
             }
             for index in 1..4 {
                 same_unit(checker, 0, index);
             }
-            Some(Ty { shape: Shape::Quat, unit: types[0].unit.clone() })
+            Some(Ty {
+                shape: Shape::Quat,
+                unit: types[0].unit.clone(),
+            })
         }
         Interp => {
             let (xs, ys) = (types[0].shape, types[1].shape);
             match (xs, ys) {
                 (Shape::Vector(a), Shape::Vector(b)) if a == b && a >= 2 => {}
-                (Shape::Vector(a), _) if a >= 2 => return bad(checker, 1, &format!("a vec{a} of table values")),
+                (Shape::Vector(a), _) if a >= 2 => {
+                    return bad(checker, 1, &format!("a vec{a} of table values"));
+                }
                 _ => return bad(checker, 0, "a vector of at least two breakpoints"),
             }
             if types[2].shape != Shape::Scalar {
                 return bad(checker, 2, "a scalar");
             }
             same_unit(checker, 0, 2);
-            if let Some(Some(super::consteval::Value::Vector(breakpoints))) = exprs.first().map(|expr| checker.const_value(expr)) {
-                if breakpoints.windows(2).any(|pair| pair[1] <= pair[0]) {
-                    checker.diagnostics.push(
-                        Diagnostic::new(Code::InvalidArgument, "table breakpoints must increase strictly", spans[0], "not increasing")
-                            .with_label(name_span, "in this call"),
-                    );
-                }
+            if let Some(Some(super::consteval::Value::Vector(breakpoints))) =
+                exprs.first().map(|expr| checker.const_value(expr))
+                && breakpoints.windows(2).any(|pair| pair[1] <= pair[0])
+            {
+                checker.diagnostics.push(
+                    Diagnostic::new(
+                        Code::InvalidArgument,
+                        "table breakpoints must increase strictly",
+                        spans[0],
+                        "not increasing",
+                    )
+                    .with_label(name_span, "in this call"),
+                );
             }
             Some(Ty::scalar(types[1].unit.clone()))
         }

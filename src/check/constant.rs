@@ -10,12 +10,14 @@ pub fn is_constant(program: &Program, block: &Block, expr: &Expr) -> bool {
     while let Some(expr) = stack.pop() {
         match &expr.kind {
             ExprKind::Local(id) => {
-                let Some(local) = block.locals.get(id.index()) else { continue };
+                let Some(local) = block.locals.get(id.index()) else {
+                    continue;
+                };
                 if !matches!(local.kind, LocalKind::Param | LocalKind::LoopVar) {
                     return false;
                 }
             }
-            ExprKind::InstancePort { .. } | ExprKind::Path(_) => return false,
+            ExprKind::InstancePort { .. } | ExprKind::Path(_) | ExprKind::BuiltinConst(crate::resolve::Builtin::Time) => return false,
             ExprKind::Field { base, .. } => stack.push(base),
             ExprKind::Index { base, indices } => {
                 stack.push(base);
@@ -31,7 +33,11 @@ pub fn is_constant(program: &Program, block: &Block, expr: &Expr) -> bool {
                 stack.push(first);
                 stack.extend(rest.iter().map(|(_, _, operand)| operand));
             }
-            ExprKind::If { cond, then, otherwise } => {
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
                 stack.push(cond);
                 stack.push(then);
                 stack.push(otherwise);
@@ -64,7 +70,10 @@ pub fn reads(expr: &Expr, mut visit: impl FnMut(&Expr)) {
         match &expr.kind {
             ExprKind::Local(_) | ExprKind::InstancePort { .. } | ExprKind::Path(_) => {
                 visit(expr);
-                if let ExprKind::InstancePort { index: Some(index), .. } = &expr.kind {
+                if let ExprKind::InstancePort {
+                    index: Some(index), ..
+                } = &expr.kind
+                {
                     stack.push(index);
                 }
             }
@@ -83,7 +92,11 @@ pub fn reads(expr: &Expr, mut visit: impl FnMut(&Expr)) {
                 stack.push(first);
                 stack.extend(rest.iter().map(|(_, _, operand)| operand));
             }
-            ExprKind::If { cond, then, otherwise } => {
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
                 stack.push(cond);
                 stack.push(then);
                 stack.push(otherwise);

@@ -1,8 +1,8 @@
 //! Folding constant expressions: numbers with units, constants, params with known values,
 //! and arithmetic over them. Used for exponents, indices, array sizes and study settings.
 
-use crate::resolve::hir::{BlockId, Expr, ExprKind, LocalId, LocalKind, Program};
 use crate::resolve::Builtin;
+use crate::resolve::hir::{BlockId, Expr, ExprKind, LocalId, LocalKind, Program};
 use crate::syntax::ast::{BinOp, UnaryOp};
 
 use super::types::read_unit;
@@ -58,22 +58,37 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize) -> Option<Value> {
         ExprKind::BuiltinConst(Builtin::Pi) => Some(Value::Scalar(std::f64::consts::PI)),
         ExprKind::Const(id) => {
             let constant = env.program.consts.get(id.index())?;
-            eval_at(&constant.value, ConstEnv { block: None, locals: None, ..env }, depth + 1)
+            eval_at(
+                &constant.value,
+                ConstEnv {
+                    block: None,
+                    locals: None,
+                    ..env
+                },
+                depth + 1,
+            )
         }
         ExprKind::Local(id) => local_value(*id, env),
         ExprKind::WithUnit { value, unit } => {
             let mut sink = Vec::new();
-            let params = env.block.map(|block| env.program.block(block).unit_params.as_slice()).unwrap_or(&[]);
+            let params = env
+                .block
+                .map(|block| env.program.block(block).unit_params.as_slice())
+                .unwrap_or(&[]);
             let scale = read_unit(unit, params, &mut sink)?.scale;
             match recurse(value)? {
                 Value::Scalar(number) => Some(Value::Scalar(number * scale)),
-                Value::Vector(numbers) => Some(Value::Vector(numbers.into_iter().map(|n| n * scale).collect())),
+                Value::Vector(numbers) => Some(Value::Vector(
+                    numbers.into_iter().map(|n| n * scale).collect(),
+                )),
                 Value::Bool(_) => None,
             }
         }
         ExprKind::Unary { op, operand } => match (op, recurse(operand)?) {
             (UnaryOp::Neg, Value::Scalar(value)) => Some(Value::Scalar(-value)),
-            (UnaryOp::Neg, Value::Vector(values)) => Some(Value::Vector(values.into_iter().map(|v| -v).collect())),
+            (UnaryOp::Neg, Value::Vector(values)) => {
+                Some(Value::Vector(values.into_iter().map(|v| -v).collect()))
+            }
             (UnaryOp::Plus, value) => Some(value),
             (UnaryOp::Not, Value::Bool(value)) => Some(Value::Bool(!value)),
             _ => None,
@@ -110,7 +125,11 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize) -> Option<Value> {
                 _ => return None,
             }))
         }
-        ExprKind::If { cond, then, otherwise } => match recurse(cond)? {
+        ExprKind::If {
+            cond,
+            then,
+            otherwise,
+        } => match recurse(cond)? {
             Value::Bool(true) => recurse(then),
             Value::Bool(false) => recurse(otherwise),
             _ => None,
@@ -159,12 +178,24 @@ fn binary(op: BinOp, lhs: Value, rhs: Value) -> Option<Value> {
             BinOp::Or => Some(Value::Bool(a || b)),
             _ => None,
         },
-        (Value::Vector(a), Value::Scalar(b)) if matches!(op, BinOp::Mul | BinOp::Div) => {
-            a.into_iter().map(|a| apply(a, b)).collect::<Option<Vec<_>>>().map(Value::Vector)
-        }
-        (Value::Scalar(a), Value::Vector(b)) if op == BinOp::Mul => b.into_iter().map(|b| apply(a, b)).collect::<Option<Vec<_>>>().map(Value::Vector),
-        (Value::Vector(a), Value::Vector(b)) if a.len() == b.len() && matches!(op, BinOp::Add | BinOp::Sub) => {
-            a.into_iter().zip(b).map(|(a, b)| apply(a, b)).collect::<Option<Vec<_>>>().map(Value::Vector)
+        (Value::Vector(a), Value::Scalar(b)) if matches!(op, BinOp::Mul | BinOp::Div) => a
+            .into_iter()
+            .map(|a| apply(a, b))
+            .collect::<Option<Vec<_>>>()
+            .map(Value::Vector),
+        (Value::Scalar(a), Value::Vector(b)) if op == BinOp::Mul => b
+            .into_iter()
+            .map(|b| apply(a, b))
+            .collect::<Option<Vec<_>>>()
+            .map(Value::Vector),
+        (Value::Vector(a), Value::Vector(b))
+            if a.len() == b.len() && matches!(op, BinOp::Add | BinOp::Sub) =>
+        {
+            a.into_iter()
+                .zip(b)
+                .map(|(a, b)| apply(a, b))
+                .collect::<Option<Vec<_>>>()
+                .map(Value::Vector)
         }
         _ => None,
     }

@@ -8,6 +8,7 @@ use super::builtins;
 use super::consteval::{self, ConstEnv, Value, rational_of};
 use super::types::{MAX_ELEMENTS, Shape, Ty, read_type, read_unit, show_ty, show_unit};
 use crate::base::{Code, Diagnostic, Span};
+use crate::resolve::Builtin;
 use crate::resolve::hir::*;
 use crate::syntax::ast::{BinOp, UnaryOp};
 use crate::units::{Rational, UnifyError, UnitSolver, UnitTerm, UnitVar};
@@ -75,7 +76,12 @@ pub struct BlockChecker<'c> {
 
 impl<'c> BlockChecker<'c> {
     /// A checker for a block, or for a study (no block) when `block_id` is `None`.
-    pub fn new(program: &'c Program, signatures: &'c [Signature], block_id: Option<BlockId>, diagnostics: &'c mut Vec<Diagnostic>) -> BlockChecker<'c> {
+    pub fn new(
+        program: &'c Program,
+        signatures: &'c [Signature],
+        block_id: Option<BlockId>,
+        diagnostics: &'c mut Vec<Diagnostic>,
+    ) -> BlockChecker<'c> {
         let mut solver = UnitSolver::new();
         let mut var_names = HashMap::new();
         let (locals, let_states, instance_count) = match block_id {
@@ -86,7 +92,17 @@ impl<'c> BlockChecker<'c> {
                     var_names.insert(var, param.name.clone());
                 }
                 let locals = signatures[id.index()].declared.clone();
-                let states = block.locals.iter().map(|local| if local.kind == LocalKind::Let { LetState::Pending } else { LetState::Done }).collect();
+                let states = block
+                    .locals
+                    .iter()
+                    .map(|local| {
+                        if local.kind == LocalKind::Let {
+                            LetState::Pending
+                        } else {
+                            LetState::Done
+                        }
+                    })
+                    .collect();
                 (locals, states, block.instances.len())
             }
             None => (Vec::new(), Vec::new(), 0),
@@ -116,14 +132,17 @@ impl<'c> BlockChecker<'c> {
 
     /// Fresh unit variables for an instance's block's unit parameters.
     pub fn fresh_instance_vars(&mut self, instance: &Instance) -> Vec<UnitVar> {
-        let Some(child) = instance.block else { return Vec::new() };
+        let Some(child) = instance.block else {
+            return Vec::new();
+        };
         let child_block = self.program.block(child);
         child_block
             .unit_params
             .iter()
             .map(|param| {
                 let var = self.solver.fresh();
-                self.var_names.insert(var, format!("{} of `{}`", param.name, instance.name.name));
+                self.var_names
+                    .insert(var, format!("{} of `{}`", param.name, instance.name.name));
                 var
             })
             .collect()
@@ -135,7 +154,9 @@ impl<'c> BlockChecker<'c> {
 
     /// Check every equation, declaration and instance of the block.
     pub fn check_block(mut self) -> BlockTypes {
-        let Some(block) = self.block() else { return BlockTypes::default() };
+        let Some(block) = self.block() else {
+            return BlockTypes::default();
+        };
         for (index, local) in block.locals.iter().enumerate() {
             let id = LocalId(index as u32);
             match local.kind {
@@ -145,34 +166,70 @@ impl<'c> BlockChecker<'c> {
                 LocalKind::Param | LocalKind::Input | LocalKind::State => {
                     if local.ty.is_none() {
                         self.diagnostics.push(
-                            Diagnostic::new(Code::UnknownType, format!("{} `{}` needs a type", local.kind.describe(), local.name.name), local.name.span, "no type written")
-                                .with_help(format!("write `{} {}: <unit> …`, e.g. `: m/s` or `: vec3<m>`", keyword(local.kind), local.name.name)),
+                            Diagnostic::new(
+                                Code::UnknownType,
+                                format!(
+                                    "{} `{}` needs a type",
+                                    local.kind.describe(),
+                                    local.name.name
+                                ),
+                                local.name.span,
+                                "no type written",
+                            )
+                            .with_help(format!(
+                                "write `{} {}: <unit> …`, e.g. `: m/s` or `: vec3<m>`",
+                                keyword(local.kind),
+                                local.name.name
+                            )),
                         );
                         continue;
                     }
-                    if let (Some(value), Some(declared)) = (&local.value, self.locals[index].clone()) {
+                    if let (Some(value), Some(declared)) =
+                        (&local.value, self.locals[index].clone())
+                    {
                         if let Some(found) = self.infer(value) {
                             let what = match local.kind {
                                 LocalKind::State => "initial value",
                                 _ => "default",
                             };
-                            self.expect_ty(&found, value.span, &declared, Some(local.name.span), what);
+                            self.expect_ty(
+                                &found,
+                                value.span,
+                                &declared,
+                                Some(local.name.span),
+                                what,
+                            );
                         }
-                        if local.kind == LocalKind::Param && !super::constant::is_constant(self.program, block, value) {
+                        if local.kind == LocalKind::Param
+                            && !super::constant::is_constant(self.program, block, value)
+                        {
                             self.not_constant(value.span, "a param's default");
                         }
                     } else if local.kind == LocalKind::State && local.value.is_none() {
                         self.diagnostics.push(
-                            Diagnostic::new(Code::UnknownType, format!("state `{}` needs an initial value", local.name.name), local.span, "no initial value")
-                                .with_help(format!("write `state {}: <type> = <initial value>`", local.name.name)),
+                            Diagnostic::new(
+                                Code::UnknownType,
+                                format!("state `{}` needs an initial value", local.name.name),
+                                local.span,
+                                "no initial value",
+                            )
+                            .with_help(format!(
+                                "write `state {}: <type> = <initial value>`",
+                                local.name.name
+                            )),
                         );
                     }
                 }
                 LocalKind::Output => {
                     if local.ty.is_none() {
                         self.diagnostics.push(
-                            Diagnostic::new(Code::UnknownType, format!("output `{}` needs a type", local.name.name), local.name.span, "no type written")
-                                .with_help(format!("write `out {}: <unit>`", local.name.name)),
+                            Diagnostic::new(
+                                Code::UnknownType,
+                                format!("output `{}` needs a type", local.name.name),
+                                local.name.span,
+                                "no type written",
+                            )
+                            .with_help(format!("write `out {}: <unit>`", local.name.name)),
                         );
                     }
                 }
@@ -188,10 +245,25 @@ impl<'c> BlockChecker<'c> {
         let instance_units = self
             .instance_vars
             .iter()
-            .map(|vars| vars.iter().map(|var| self.solver.resolve(&UnitTerm::var(*var))).collect())
+            .map(|vars| {
+                vars.iter()
+                    .map(|var| self.solver.resolve(&UnitTerm::var(*var)))
+                    .collect()
+            })
             .collect();
-        let locals = (0..block.locals.len()).map(|index| self.locals.get(index).cloned().flatten().map(|ty| self.resolve_ty(&ty))).collect();
-        BlockTypes { locals, instance_units }
+        let locals = (0..block.locals.len())
+            .map(|index| {
+                self.locals
+                    .get(index)
+                    .cloned()
+                    .flatten()
+                    .map(|ty| self.resolve_ty(&ty))
+            })
+            .collect();
+        BlockTypes {
+            locals,
+            instance_units,
+        }
     }
 
     fn resolve_ty(&self, ty: &Ty) -> Ty {
@@ -207,17 +279,27 @@ impl<'c> BlockChecker<'c> {
                 let _ = self.infer(&arg.value);
                 continue;
             };
-            let Some(expected) = self.instance_port_type(id, target) else { continue };
-            let Some(child) = instance.block else { continue };
+            let Some(expected) = self.instance_port_type(id, target) else {
+                continue;
+            };
+            let Some(child) = instance.block else {
+                continue;
+            };
             let declared_span = self.program.block(child).local(target).name.span;
             if let Some(found) = self.infer(&arg.value) {
-                self.expect_ty(&found, arg.value.span, &expected, Some(declared_span), &format!("argument `{}`", arg.name.name));
+                self.expect_ty(
+                    &found,
+                    arg.value.span,
+                    &expected,
+                    Some(declared_span),
+                    &format!("argument `{}`", arg.name.name),
+                );
             }
             let is_param = self.program.block(child).local(target).kind == LocalKind::Param;
-            if let (true, Some(block)) = (is_param, self.block()) {
-                if !super::constant::is_constant(self.program, block, &arg.value) {
-                    self.not_constant(arg.value.span, "a param's value");
-                }
+            if let (true, Some(block)) = (is_param, self.block())
+                && !super::constant::is_constant(self.program, block, &arg.value)
+            {
+                self.not_constant(arg.value.span, "a param's value");
             }
         }
     }
@@ -235,21 +317,32 @@ impl<'c> BlockChecker<'c> {
                 Some(Ty::number())
             }
             _ => match self.infer(&array.iter) {
-                Some(Ty { shape: Shape::Vector(_), unit }) => Some(Ty::scalar(unit)),
+                Some(Ty {
+                    shape: Shape::Vector(_),
+                    unit,
+                }) => Some(Ty::scalar(unit)),
                 Some(ty) => {
                     self.diagnostics.push(
-                        Diagnostic::new(Code::TypeMismatch, format!("an instance array iterates over a range or a vector, not {}", show_ty(&ty, &self.namer())), array.iter.span, "not iterable")
-                            .with_help("write `for k in 1..n` or `for a in [0, 120, 240] deg`"),
+                        Diagnostic::new(
+                            Code::TypeMismatch,
+                            format!(
+                                "an instance array iterates over a range or a vector, not {}",
+                                show_ty(&ty, &self.namer())
+                            ),
+                            array.iter.span,
+                            "not iterable",
+                        )
+                        .with_help("write `for k in 1..n` or `for a in [0, 120, 240] deg`"),
                     );
                     None
                 }
                 None => None,
             },
         };
-        if let Some(block) = self.block() {
-            if !super::constant::is_constant(self.program, block, &array.iter) {
-                self.not_constant(array.iter.span, "the iterator of an instance array");
-            }
+        if let Some(block) = self.block()
+            && !super::constant::is_constant(self.program, block, &array.iter)
+        {
+            self.not_constant(array.iter.span, "the iterator of an instance array");
         }
         if var < self.locals.len() {
             self.locals[var] = element;
@@ -258,8 +351,13 @@ impl<'c> BlockChecker<'c> {
 
     fn not_constant(&mut self, span: Span, what: &str) {
         self.diagnostics.push(
-            Diagnostic::new(Code::NotConstant, format!("{what} must be constant"), span, "depends on a signal")
-                .with_help("use numbers, constants and params only; signals change during the run"),
+            Diagnostic::new(
+                Code::NotConstant,
+                format!("{what} must be constant"),
+                span,
+                "depends on a signal",
+            )
+            .with_help("use numbers, constants and params only; signals change during the run"),
         );
     }
 
@@ -269,23 +367,44 @@ impl<'c> BlockChecker<'c> {
         let Some(found) = found else { return };
         match &equation.target {
             Target::Output(local) => {
-                let Some(expected) = self.locals.get(local.index()).cloned().flatten() else { return };
+                let Some(expected) = self.locals.get(local.index()).cloned().flatten() else {
+                    return;
+                };
                 let declared = block.local(*local).name.span;
-                self.expect_ty(&found, equation.value.span, &expected, Some(declared), &format!("output `{}`", block.local(*local).name.name));
+                self.expect_ty(
+                    &found,
+                    equation.value.span,
+                    &expected,
+                    Some(declared),
+                    &format!("output `{}`", block.local(*local).name.name),
+                );
             }
             Target::Der(local) => {
-                let Some(state) = self.locals.get(local.index()).cloned().flatten() else { return };
+                let Some(state) = self.locals.get(local.index()).cloned().flatten() else {
+                    return;
+                };
                 let per_second = UnitTerm::known(crate::units::Dimension::TIME);
-                let Some(unit) = state.unit.checked_div(&per_second) else { return };
+                let Some(unit) = state.unit.checked_div(&per_second) else {
+                    return;
+                };
                 let expected = state.with_unit(unit);
                 let declared = block.local(*local).name.span;
                 if found.shape != expected.shape {
-                    self.shape_mismatch(&found, equation.value.span, &expected, Some(declared), &format!("der {}", block.local(*local).name.name));
+                    self.shape_mismatch(
+                        &found,
+                        equation.value.span,
+                        &expected,
+                        Some(declared),
+                        &format!("der {}", block.local(*local).name.name),
+                    );
                     return;
                 }
                 if let Err(error) = self.unify(&found.unit, &expected.unit, equation.value.span) {
                     let names = self.namer();
-                    let (found_text, expected_text) = (show_unit(&self.solver.resolve(&found.unit), &names), show_unit(&self.solver.resolve(&expected.unit), &names));
+                    let (found_text, expected_text) = (
+                        show_unit(&self.solver.resolve(&found.unit), &names),
+                        show_unit(&self.solver.resolve(&expected.unit), &names),
+                    );
                     let state_unit = show_unit(&self.solver.resolve(&state.unit), &names);
                     let _ = error;
                     self.diagnostics.push(
@@ -295,13 +414,31 @@ impl<'c> BlockChecker<'c> {
                     );
                 }
             }
-            Target::InstanceInput { instance, index, port, span } => {
+            Target::InstanceInput {
+                instance,
+                index,
+                port,
+                span,
+            } => {
                 self.check_instance_index(*instance, index.as_deref(), *span);
-                let Some(expected) = self.instance_port_type(*instance, *port) else { return };
+                let Some(expected) = self.instance_port_type(*instance, *port) else {
+                    return;
+                };
                 let child = block.instances[instance.index()].block;
                 let declared = child.map(|child| self.program.block(child).local(*port).name.span);
-                let port_name = child.map(|child| self.program.block(child).local(*port).name.name.clone()).unwrap_or_default();
-                self.expect_ty(&found, equation.value.span, &expected, declared, &format!("input `{}.{port_name}`", block.instances[instance.index()].name.name));
+                let port_name = child
+                    .map(|child| self.program.block(child).local(*port).name.name.clone())
+                    .unwrap_or_default();
+                self.expect_ty(
+                    &found,
+                    equation.value.span,
+                    &expected,
+                    declared,
+                    &format!(
+                        "input `{}.{port_name}`",
+                        block.instances[instance.index()].name.name
+                    ),
+                );
             }
         }
     }
@@ -330,7 +467,12 @@ impl<'c> BlockChecker<'c> {
     fn instance_port_type(&mut self, instance: InstanceId, port: LocalId) -> Option<Ty> {
         let block = self.block()?;
         let child = block.instances.get(instance.index())?.block?;
-        let declared = self.signatures.get(child.index())?.declared.get(port.index())?.clone()?;
+        let declared = self
+            .signatures
+            .get(child.index())?
+            .declared
+            .get(port.index())?
+            .clone()?;
         let vars = self.instance_vars.get(instance.index())?.clone();
         let unit = substitute(&declared.unit, &vars)?;
         Some(declared.with_unit(unit))
@@ -347,7 +489,13 @@ impl<'c> BlockChecker<'c> {
                 let found = self.infer(value);
                 let ty = match (self.locals[index].clone(), found) {
                     (Some(declared), Some(found)) => {
-                        self.expect_ty(&found, value.span, &declared, Some(local.name.span), &format!("let `{}`", local.name.name));
+                        self.expect_ty(
+                            &found,
+                            value.span,
+                            &declared,
+                            Some(local.name.span),
+                            &format!("let `{}`", local.name.name),
+                        );
                         Some(declared)
                     }
                     (Some(declared), None) => Some(declared),
@@ -388,7 +536,14 @@ impl<'c> BlockChecker<'c> {
     }
 
     /// Require `found` (at `span`) to have the type `expected` (declared at `declared`).
-    pub fn expect_ty(&mut self, found: &Ty, span: Span, expected: &Ty, declared: Option<Span>, what: &str) -> bool {
+    pub fn expect_ty(
+        &mut self,
+        found: &Ty,
+        span: Span,
+        expected: &Ty,
+        declared: Option<Span>,
+        what: &str,
+    ) -> bool {
         if found.shape != expected.shape {
             self.shape_mismatch(found, span, expected, declared, what);
             return false;
@@ -396,18 +551,41 @@ impl<'c> BlockChecker<'c> {
         self.expect_unit(&found.unit, span, &expected.unit, declared, what)
     }
 
-    fn shape_mismatch(&mut self, found: &Ty, span: Span, expected: &Ty, declared: Option<Span>, what: &str) {
+    fn shape_mismatch(
+        &mut self,
+        found: &Ty,
+        span: Span,
+        expected: &Ty,
+        declared: Option<Span>,
+        what: &str,
+    ) {
         let names = self.namer();
-        let (found_text, expected_text) = (show_ty(&self.resolve_ty(found), &names), show_ty(&self.resolve_ty(expected), &names));
-        let mut diagnostic = Diagnostic::new(Code::TypeMismatch, format!("{what} expects {expected_text}, found {found_text}"), span, format!("this is {found_text}"));
+        let (found_text, expected_text) = (
+            show_ty(&self.resolve_ty(found), &names),
+            show_ty(&self.resolve_ty(expected), &names),
+        );
+        let mut diagnostic = Diagnostic::new(
+            Code::TypeMismatch,
+            format!("{what} expects {expected_text}, found {found_text}"),
+            span,
+            format!("this is {found_text}"),
+        );
         if let Some(declared) = declared {
-            diagnostic = diagnostic.with_label(declared, format!("declared as {expected_text} here"));
+            diagnostic =
+                diagnostic.with_label(declared, format!("declared as {expected_text} here"));
         }
         self.diagnostics.push(diagnostic);
     }
 
     /// Require two units to agree; reports U001 or, for instance variables, U004.
-    pub fn expect_unit(&mut self, found: &UnitTerm, span: Span, expected: &UnitTerm, declared: Option<Span>, what: &str) -> bool {
+    pub fn expect_unit(
+        &mut self,
+        found: &UnitTerm,
+        span: Span,
+        expected: &UnitTerm,
+        declared: Option<Span>,
+        what: &str,
+    ) -> bool {
         let origins: Vec<(UnitVar, Span)> = found
             .vars
             .iter()
@@ -417,14 +595,22 @@ impl<'c> BlockChecker<'c> {
         match self.unify(found, expected, span) {
             Ok(()) => true,
             Err(UnifyError::Overflow) => {
-                self.diagnostics.push(Diagnostic::new(Code::UnitOverflow, "unit exponent out of range", span, "here"));
+                self.diagnostics.push(Diagnostic::new(
+                    Code::UnitOverflow,
+                    "unit exponent out of range",
+                    span,
+                    "here",
+                ));
                 false
             }
             Err(UnifyError::Mismatch { .. }) => {
                 let names = self.namer();
                 let found_resolved = self.solver.resolve(found);
                 let expected_resolved = self.solver.resolve(expected);
-                let (found_text, expected_text) = (show_unit(&found_resolved, &names), show_unit(&expected_resolved, &names));
+                let (found_text, expected_text) = (
+                    show_unit(&found_resolved, &names),
+                    show_unit(&expected_resolved, &names),
+                );
                 let hint = unit_hint(&found_resolved, &expected_resolved, &names);
                 let diagnostic = if let Some((var, origin)) = origins.first() {
                     let name = names(*var);
@@ -432,9 +618,15 @@ impl<'c> BlockChecker<'c> {
                         .with_label(*origin, format!("{name} became {} here", show_unit(&self.solver.resolve(&UnitTerm::var(*var)), &names)))
                         .with_help("an instance of a unit-generic block has one unit per parameter; use a second instance for the other unit")
                 } else {
-                    let mut diagnostic = Diagnostic::new(Code::UnitMismatch, format!("{what} expects {expected_text}, found {found_text}"), span, format!("this is {found_text}"));
+                    let mut diagnostic = Diagnostic::new(
+                        Code::UnitMismatch,
+                        format!("{what} expects {expected_text}, found {found_text}"),
+                        span,
+                        format!("this is {found_text}"),
+                    );
                     if let Some(declared) = declared {
-                        diagnostic = diagnostic.with_label(declared, format!("declared as {expected_text} here"));
+                        diagnostic = diagnostic
+                            .with_label(declared, format!("declared as {expected_text} here"));
                     }
                     match hint {
                         Some(hint) => diagnostic.with_help(hint),
@@ -457,11 +649,19 @@ impl<'c> BlockChecker<'c> {
         match &expr.kind {
             ExprKind::Number { .. } => Some(Ty::number()),
             ExprKind::Bool(_) => Some(Ty::bool()),
-            ExprKind::Str(_) => Some(Ty { shape: Shape::Str, unit: UnitTerm::ONE }),
+            ExprKind::Str(_) => Some(Ty {
+                shape: Shape::Str,
+                unit: UnitTerm::ONE,
+            }),
             ExprKind::Local(id) => self.local_type(*id),
             ExprKind::Const(id) => self.const_type(*id),
+            ExprKind::BuiltinConst(Builtin::Time) => Some(Ty::scalar(UnitTerm::known(crate::units::Dimension::TIME))),
             ExprKind::BuiltinConst(_) => Some(Ty::number()),
-            ExprKind::InstancePort { instance, index, port } => {
+            ExprKind::InstancePort {
+                instance,
+                index,
+                port,
+            } => {
                 self.check_instance_index(*instance, index.as_deref(), expr.span);
                 self.instance_port_type(*instance, *port)
             }
@@ -470,7 +670,11 @@ impl<'c> BlockChecker<'c> {
                 self.field_of(base_ty, field)
             }
             ExprKind::Index { base, indices } => self.index(base, indices),
-            ExprKind::Call { func, args, name_span } => {
+            ExprKind::Call {
+                func,
+                args,
+                name_span,
+            } => {
                 let mut typed = Vec::with_capacity(args.len());
                 for arg in args {
                     typed.push((self.infer(arg), arg.span));
@@ -486,7 +690,12 @@ impl<'c> BlockChecker<'c> {
                     }
                     UnaryOp::Neg | UnaryOp::Plus => {
                         if !ty.shape.is_numeric() {
-                            self.diagnostics.push(Diagnostic::new(Code::TypeMismatch, format!("cannot negate a {}", ty.shape), operand.span, "not a number"));
+                            self.diagnostics.push(Diagnostic::new(
+                                Code::TypeMismatch,
+                                format!("cannot negate a {}", ty.shape),
+                                operand.span,
+                                "not a number",
+                            ));
                             return None;
                         }
                         Some(ty)
@@ -497,7 +706,8 @@ impl<'c> BlockChecker<'c> {
                 let (left, right) = (self.infer(lhs), self.infer(rhs));
                 let (left, right) = (left?, right?);
                 let equality = matches!(op, BinOp::Eq | BinOp::Ne);
-                let allowed = left.shape == Shape::Scalar || (equality && left.shape == Shape::Bool);
+                let allowed =
+                    left.shape == Shape::Scalar || (equality && left.shape == Shape::Bool);
                 if !allowed || left.shape != right.shape {
                     let names = self.namer();
                     self.diagnostics.push(
@@ -506,26 +716,51 @@ impl<'c> BlockChecker<'c> {
                     );
                     return Some(Ty::bool());
                 }
-                self.expect_unit(&right.unit, rhs.span, &left.unit, Some(lhs.span), &format!("`{}`", op.symbol()));
+                self.expect_unit(
+                    &right.unit,
+                    rhs.span,
+                    &left.unit,
+                    Some(lhs.span),
+                    &format!("`{}`", op.symbol()),
+                );
                 Some(Ty::bool())
             }
             ExprKind::Chain { first, rest } => self.chain(first, rest),
-            ExprKind::If { cond, then, otherwise } => {
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
                 if let Some(cond_ty) = self.infer(cond) {
                     self.expect_bool(&cond_ty, cond.span, "`if`");
                 }
                 let (then_ty, else_ty) = (self.infer(then), self.infer(otherwise));
                 let (then_ty, else_ty) = (then_ty?, else_ty?);
-                self.expect_ty(&else_ty, otherwise.span, &then_ty, Some(then.span), "the `else` branch");
+                self.expect_ty(
+                    &else_ty,
+                    otherwise.span,
+                    &then_ty,
+                    Some(then.span),
+                    "the `else` branch",
+                );
                 Some(then_ty)
             }
             ExprKind::Vector(elements) => self.vector(elements, expr.span),
             ExprKind::Matrix(rows) => self.matrix(rows, expr.span),
             ExprKind::WithUnit { value, unit } => {
                 let ty = self.infer(value)?;
-                let params = self.block().map(|block| block.unit_params.as_slice()).unwrap_or(&[]);
+                let params = self
+                    .block()
+                    .map(|block| block.unit_params.as_slice())
+                    .unwrap_or(&[]);
                 let read = read_unit(unit, params, self.diagnostics)?;
-                if !ty.shape.is_numeric() || !self.solver.resolve(&ty.unit).is_known().is_some_and(|d| d.is_none()) {
+                if !ty.shape.is_numeric()
+                    || !self
+                        .solver
+                        .resolve(&ty.unit)
+                        .is_known()
+                        .is_some_and(|d| d.is_none())
+                {
                     let names = self.namer();
                     self.diagnostics.push(
                         Diagnostic::new(Code::UnitMismatch, format!("a unit can only be attached to a plain number, not to {}", show_ty(&self.resolve_ty(&ty), &names)), value.span, "already has a unit")
@@ -537,18 +772,30 @@ impl<'c> BlockChecker<'c> {
             }
             ExprKind::Range { .. } => {
                 self.diagnostics.push(
-                    Diagnostic::new(Code::TypeMismatch, "a range is only allowed as the iterator of an instance array", expr.span, "not a value")
-                        .with_help("write `sats = [Sat(k = i) for i in 1..n]`"),
+                    Diagnostic::new(
+                        Code::TypeMismatch,
+                        "a range is only allowed as the iterator of an instance array",
+                        expr.span,
+                        "not a value",
+                    )
+                    .with_help("write `sats = [Sat(k = i) for i in 1..n]`"),
                 );
                 None
             }
-            ExprKind::Path(_) | ExprKind::Study(_) | ExprKind::Apply { .. } | ExprKind::Model(_) => super::study::infer_study_expr(self, expr),
+            ExprKind::Path(_)
+            | ExprKind::Study(_)
+            | ExprKind::Apply { .. }
+            | ExprKind::Model(_) => super::study::infer_study_expr(self, expr),
             ExprKind::Error => None,
         }
     }
 
     /// The component `.x`… of a value of type `base_ty`.
-    pub(super) fn field_of(&mut self, base_ty: Ty, field: &crate::syntax::ast::Ident) -> Option<Ty> {
+    pub(super) fn field_of(
+        &mut self,
+        base_ty: Ty,
+        field: &crate::syntax::ast::Ident,
+    ) -> Option<Ty> {
         let index = match (base_ty.shape, field.name.as_str()) {
             (Shape::Vector(n), "x") if n >= 1 => Some(0),
             (Shape::Vector(n), "y") if n >= 2 => Some(1),
@@ -584,8 +831,16 @@ impl<'c> BlockChecker<'c> {
         if ty.shape != Shape::Bool {
             let names = self.namer();
             self.diagnostics.push(
-                Diagnostic::new(Code::NotBool, format!("{what} needs a boolean, found {}", show_ty(&self.resolve_ty(ty), &names)), span, "not a boolean")
-                    .with_help("compare it: `x > 0 m`"),
+                Diagnostic::new(
+                    Code::NotBool,
+                    format!(
+                        "{what} needs a boolean, found {}",
+                        show_ty(&self.resolve_ty(ty), &names)
+                    ),
+                    span,
+                    "not a boolean",
+                )
+                .with_help("compare it: `x > 0 m`"),
             );
         }
     }
@@ -596,7 +851,12 @@ impl<'c> BlockChecker<'c> {
     }
 
     /// Index a value of type `base_ty`.
-    pub(super) fn index_of(&mut self, base_ty: Ty, base_span: Span, indices: &[Expr]) -> Option<Ty> {
+    pub(super) fn index_of(
+        &mut self,
+        base_ty: Ty,
+        base_span: Span,
+        indices: &[Expr],
+    ) -> Option<Ty> {
         let mut values = Vec::new();
         for index in indices {
             let ty = self.infer(index);
@@ -619,35 +879,62 @@ impl<'c> BlockChecker<'c> {
             }
         };
         for ((value, dim), index) in values.iter().zip(&dims).zip(indices) {
-            if let Some(value) = value {
-                if value.fract() != 0.0 || *value < 1.0 || *value > f64::from(*dim) {
-                    self.diagnostics.push(
-                        Diagnostic::new(Code::IndexOutOfRange, format!("index {value} out of range 1..{dim}"), index.span, "out of range")
-                            .with_help("indices start at 1 and must be whole numbers"),
-                    );
-                }
+            if let Some(value) = value
+                && (value.fract() != 0.0 || *value < 1.0 || *value > f64::from(*dim))
+            {
+                self.diagnostics.push(
+                    Diagnostic::new(
+                        Code::IndexOutOfRange,
+                        format!("index {value} out of range 1..{dim}"),
+                        index.span,
+                        "out of range",
+                    )
+                    .with_help("indices start at 1 and must be whole numbers"),
+                );
             }
         }
         match (base_ty.shape, indices.len()) {
-            (Shape::Matrix(_, c), 1) => Some(Ty { shape: Shape::Vector(c), unit: base_ty.unit }),
+            (Shape::Matrix(_, c), 1) => Some(Ty {
+                shape: Shape::Vector(c),
+                unit: base_ty.unit,
+            }),
             _ => Some(Ty::scalar(base_ty.unit)),
         }
     }
 
     /// Fold a constant expression in this block's scope (params unknown).
     pub fn const_value(&self, expr: &Expr) -> Option<Value> {
-        consteval::eval(expr, ConstEnv { program: self.program, block: self.block_id, locals: None })
+        consteval::eval(
+            expr,
+            ConstEnv {
+                program: self.program,
+                block: self.block_id,
+                locals: None,
+            },
+        )
     }
 
     fn vector(&mut self, elements: &[Expr], span: Span) -> Option<Ty> {
         if elements.is_empty() {
-            self.diagnostics.push(Diagnostic::new(Code::TypeMismatch, "empty vector", span, "no elements"));
+            self.diagnostics.push(Diagnostic::new(
+                Code::TypeMismatch,
+                "empty vector",
+                span,
+                "no elements",
+            ));
             return None;
         }
         if elements.len() as u64 > MAX_ELEMENTS {
             self.diagnostics.push(
-                Diagnostic::new(Code::ShapeTooLarge, format!("vector of {} elements", elements.len()), span, "too large")
-                    .with_help(format!("vectors hold at most {MAX_ELEMENTS} elements; load large tables from a file")),
+                Diagnostic::new(
+                    Code::ShapeTooLarge,
+                    format!("vector of {} elements", elements.len()),
+                    span,
+                    "too large",
+                )
+                .with_help(format!(
+                    "vectors hold at most {MAX_ELEMENTS} elements; load large tables from a file"
+                )),
             );
             return None;
         }
@@ -661,14 +948,25 @@ impl<'c> BlockChecker<'c> {
             match &first {
                 None => {
                     if !matches!(ty.shape, Shape::Scalar | Shape::Vector(_)) {
-                        self.diagnostics.push(Diagnostic::new(Code::TypeMismatch, format!("vector elements must be numbers, found {}", ty.shape), element.span, "not a number"));
+                        self.diagnostics.push(Diagnostic::new(
+                            Code::TypeMismatch,
+                            format!("vector elements must be numbers, found {}", ty.shape),
+                            element.span,
+                            "not a number",
+                        ));
                         return None;
                     }
                     first = Some((ty, element.span));
                 }
                 Some((first_ty, first_span)) => {
                     let (first_ty, first_span) = (first_ty.clone(), *first_span);
-                    ok &= self.expect_ty(&ty, element.span, &first_ty, Some(first_span), "a vector element");
+                    ok &= self.expect_ty(
+                        &ty,
+                        element.span,
+                        &first_ty,
+                        Some(first_span),
+                        "a vector element",
+                    );
                 }
             }
         }
@@ -680,12 +978,23 @@ impl<'c> BlockChecker<'c> {
         match ty.shape {
             Shape::Vector(n) => {
                 if u64::from(n) * u64::from(count) > MAX_ELEMENTS {
-                    self.diagnostics.push(Diagnostic::new(Code::ShapeTooLarge, "matrix too large", span, "too large"));
+                    self.diagnostics.push(Diagnostic::new(
+                        Code::ShapeTooLarge,
+                        "matrix too large",
+                        span,
+                        "too large",
+                    ));
                     return None;
                 }
-                Some(Ty { shape: Shape::Matrix(count, n), unit: ty.unit })
+                Some(Ty {
+                    shape: Shape::Matrix(count, n),
+                    unit: ty.unit,
+                })
             }
-            _ => Some(Ty { shape: Shape::Vector(count), unit: ty.unit }),
+            _ => Some(Ty {
+                shape: Shape::Vector(count),
+                unit: ty.unit,
+            }),
         }
     }
 
@@ -693,14 +1002,24 @@ impl<'c> BlockChecker<'c> {
         let columns = rows.first().map(Vec::len).unwrap_or(0);
         let elements = rows.len() as u64 * columns as u64;
         if elements > MAX_ELEMENTS {
-            self.diagnostics.push(Diagnostic::new(Code::ShapeTooLarge, format!("matrix of {elements} elements"), span, "too large"));
+            self.diagnostics.push(Diagnostic::new(
+                Code::ShapeTooLarge,
+                format!("matrix of {elements} elements"),
+                span,
+                "too large",
+            ));
             return None;
         }
         let mut unit: Option<(UnitTerm, Span)> = None;
         let mut ok = true;
         for row in rows {
             if row.len() != columns {
-                self.diagnostics.push(Diagnostic::new(Code::TypeMismatch, format!("matrix rows differ in length: {} and {columns}", row.len()), span, "ragged matrix"));
+                self.diagnostics.push(Diagnostic::new(
+                    Code::TypeMismatch,
+                    format!("matrix rows differ in length: {} and {columns}", row.len()),
+                    span,
+                    "ragged matrix",
+                ));
                 return None;
             }
             for element in row {
@@ -709,7 +1028,12 @@ impl<'c> BlockChecker<'c> {
                     continue;
                 };
                 if ty.shape != Shape::Scalar {
-                    self.diagnostics.push(Diagnostic::new(Code::TypeMismatch, format!("matrix elements must be scalars, found {}", ty.shape), element.span, "not a scalar"));
+                    self.diagnostics.push(Diagnostic::new(
+                        Code::TypeMismatch,
+                        format!("matrix elements must be scalars, found {}", ty.shape),
+                        element.span,
+                        "not a scalar",
+                    ));
                     ok = false;
                     continue;
                 }
@@ -717,13 +1041,22 @@ impl<'c> BlockChecker<'c> {
                     None => unit = Some((ty.unit, element.span)),
                     Some((first, first_span)) => {
                         let (first, first_span) = (first.clone(), *first_span);
-                        ok &= self.expect_unit(&ty.unit, element.span, &first, Some(first_span), "a matrix element");
+                        ok &= self.expect_unit(
+                            &ty.unit,
+                            element.span,
+                            &first,
+                            Some(first_span),
+                            "a matrix element",
+                        );
                     }
                 }
             }
         }
         let (unit, _) = unit?;
-        ok.then_some(Ty { shape: Shape::Matrix(rows.len() as u32, columns as u32), unit })
+        ok.then_some(Ty {
+            shape: Shape::Matrix(rows.len() as u32, columns as u32),
+            unit,
+        })
     }
 
     fn chain(&mut self, first: &Expr, rest: &[(BinOp, Span, Expr)]) -> Option<Ty> {
@@ -735,7 +1068,9 @@ impl<'c> BlockChecker<'c> {
         for (op, op_span, operand) in rest {
             let right = self.infer(operand);
             acc = match (acc, right) {
-                (Some(left), Some(right)) => self.binary(*op, *op_span, left, acc_span, right, operand.span),
+                (Some(left), Some(right)) => {
+                    self.binary(*op, *op_span, left, acc_span, right, operand.span)
+                }
                 _ => None,
             };
             acc_span = acc_span.to(operand.span);
@@ -743,8 +1078,17 @@ impl<'c> BlockChecker<'c> {
         acc
     }
 
-    fn binary(&mut self, op: BinOp, op_span: Span, left: Ty, left_span: Span, right: Ty, right_span: Span) -> Option<Ty> {
-        let names_text = |checker: &Self, ty: &Ty| show_ty(&checker.resolve_ty(ty), &checker.namer());
+    fn binary(
+        &mut self,
+        op: BinOp,
+        op_span: Span,
+        left: Ty,
+        left_span: Span,
+        right: Ty,
+        right_span: Span,
+    ) -> Option<Ty> {
+        let names_text =
+            |checker: &Self, ty: &Ty| show_ty(&checker.resolve_ty(ty), &checker.namer());
         match op {
             BinOp::And | BinOp::Or => {
                 self.expect_bool(&left, left_span, &format!("`{}`", op.symbol()));
@@ -755,27 +1099,55 @@ impl<'c> BlockChecker<'c> {
                 if !left.shape.is_numeric() || left.shape != right.shape {
                     let (l, r) = (names_text(self, &left), names_text(self, &right));
                     self.diagnostics.push(
-                        Diagnostic::new(Code::TypeMismatch, format!("cannot {} {r} {} {l}", if op == BinOp::Add { "add" } else { "subtract" }, if op == BinOp::Add { "to" } else { "from" }), op_span, "here")
-                            .with_label(left_span, format!("this is {l}"))
-                            .with_label(right_span, format!("this is {r}")),
+                        Diagnostic::new(
+                            Code::TypeMismatch,
+                            format!(
+                                "cannot {} {r} {} {l}",
+                                if op == BinOp::Add { "add" } else { "subtract" },
+                                if op == BinOp::Add { "to" } else { "from" }
+                            ),
+                            op_span,
+                            "here",
+                        )
+                        .with_label(left_span, format!("this is {l}"))
+                        .with_label(right_span, format!("this is {r}")),
                     );
                     return None;
                 }
-                let ok = self.expect_unit(&right.unit, right_span, &left.unit, Some(left_span), &format!("`{}`", op.symbol()));
+                let ok = self.expect_unit(
+                    &right.unit,
+                    right_span,
+                    &left.unit,
+                    Some(left_span),
+                    &format!("`{}`", op.symbol()),
+                );
                 ok.then_some(left)
             }
             BinOp::Mul | BinOp::Div => {
-                let unit = if op == BinOp::Mul { left.unit.checked_mul(&right.unit) } else { left.unit.checked_div(&right.unit) };
+                let unit = if op == BinOp::Mul {
+                    left.unit.checked_mul(&right.unit)
+                } else {
+                    left.unit.checked_div(&right.unit)
+                };
                 let Some(unit) = unit else {
-                    self.diagnostics.push(Diagnostic::new(Code::UnitOverflow, "unit exponent out of range", op_span, "here"));
+                    self.diagnostics.push(Diagnostic::new(
+                        Code::UnitOverflow,
+                        "unit exponent out of range",
+                        op_span,
+                        "here",
+                    ));
                     return None;
                 };
                 let shape = match (op, left.shape, right.shape) {
                     (_, Shape::Scalar, Shape::Scalar) => Some(Shape::Scalar),
                     (BinOp::Mul, Shape::Scalar, shape) if shape.is_numeric() => Some(shape),
                     (_, shape, Shape::Scalar) if shape.is_numeric() => Some(shape),
-                    (BinOp::Mul, Shape::Matrix(r, k), Shape::Vector(n)) if k == n => Some(Shape::Vector(r)),
-                    (BinOp::Mul, Shape::Matrix(r, k), Shape::Matrix(n, c)) if k == n => Some(Shape::Matrix(r, c)),
+                    (BinOp::Mul, Shape::Matrix(r, k), Shape::Vector(n)) if k == n => {
+                        Some(Shape::Vector(r))
+                    }
+                    (BinOp::Mul, Shape::Matrix(r, k), Shape::Matrix(n, c)) if k == n => {
+                        Some(Shape::Matrix(r, c))
+                    }
                     _ => None,
                 };
                 match shape {
@@ -783,15 +1155,31 @@ impl<'c> BlockChecker<'c> {
                     None => {
                         let (l, r) = (names_text(self, &left), names_text(self, &right));
                         let help = match (left.shape, right.shape) {
-                            (Shape::Vector(_), Shape::Vector(_)) => "use `dot(a, b)` or `cross(a, b)`; element-wise products are not defined",
+                            (Shape::Vector(_), Shape::Vector(_)) => {
+                                "use `dot(a, b)` or `cross(a, b)`; element-wise products are not defined"
+                            }
                             (Shape::Quat, Shape::Quat) => "compose rotations with `qmul(a, b)`",
-                            _ => "matrix products need matching inner sizes; division is only by a scalar",
+                            _ => {
+                                "matrix products need matching inner sizes; division is only by a scalar"
+                            }
                         };
                         self.diagnostics.push(
-                            Diagnostic::new(Code::TypeMismatch, format!("cannot {} {l} by {r}", if op == BinOp::Mul { "multiply" } else { "divide" }), op_span, "here")
-                                .with_label(left_span, format!("this is {l}"))
-                                .with_label(right_span, format!("this is {r}"))
-                                .with_help(help),
+                            Diagnostic::new(
+                                Code::TypeMismatch,
+                                format!(
+                                    "cannot {} {l} by {r}",
+                                    if op == BinOp::Mul {
+                                        "multiply"
+                                    } else {
+                                        "divide"
+                                    }
+                                ),
+                                op_span,
+                                "here",
+                            )
+                            .with_label(left_span, format!("this is {l}"))
+                            .with_label(right_span, format!("this is {r}"))
+                            .with_help(help),
                         );
                         None
                     }
@@ -808,10 +1196,16 @@ impl<'c> BlockChecker<'c> {
         let types: Vec<Option<Ty>> = operands.iter().map(|operand| self.infer(operand)).collect();
         // The exponent of operand i is the whole chain after it; it is constant when every
         // operand after i is.
-        let values: Vec<Option<f64>> = operands.iter().map(|operand| self.const_value(operand).and_then(|value| value.scalar())).collect();
+        let values: Vec<Option<f64>> = operands
+            .iter()
+            .map(|operand| self.const_value(operand).and_then(|value| value.scalar()))
+            .collect();
         let mut result = types.last().cloned().flatten();
         let mut exponent_value = values.last().copied().flatten();
-        let mut exponent_span = operands.last().map(|operand| operand.span).unwrap_or(first.span);
+        let mut exponent_span = operands
+            .last()
+            .map(|operand| operand.span)
+            .unwrap_or(first.span);
         for index in (0..operands.len() - 1).rev() {
             let base_ty = types[index].clone();
             let (Some(base), Some(exponent)) = (base_ty, result.clone()) else {
@@ -819,7 +1213,13 @@ impl<'c> BlockChecker<'c> {
                 exponent_value = None;
                 continue;
             };
-            result = self.power(&base, operands[index].span, &exponent, exponent_span, exponent_value);
+            result = self.power(
+                &base,
+                operands[index].span,
+                &exponent,
+                exponent_span,
+                exponent_value,
+            );
             exponent_value = match (values[index], exponent_value) {
                 (Some(base), Some(exponent)) => Some(base.powf(exponent)),
                 _ => None,
@@ -829,15 +1229,33 @@ impl<'c> BlockChecker<'c> {
         result
     }
 
-    fn power(&mut self, base: &Ty, base_span: Span, exponent: &Ty, exponent_span: Span, exponent_value: Option<f64>) -> Option<Ty> {
+    fn power(
+        &mut self,
+        base: &Ty,
+        base_span: Span,
+        exponent: &Ty,
+        exponent_span: Span,
+        exponent_value: Option<f64>,
+    ) -> Option<Ty> {
         if base.shape != Shape::Scalar || exponent.shape != Shape::Scalar {
             self.diagnostics.push(
-                Diagnostic::new(Code::TypeMismatch, "`^` takes scalars", base_span.to(exponent_span), "not scalars")
-                    .with_help("for the squared norm of a vector write `dot(v, v)`"),
+                Diagnostic::new(
+                    Code::TypeMismatch,
+                    "`^` takes scalars",
+                    base_span.to(exponent_span),
+                    "not scalars",
+                )
+                .with_help("for the squared norm of a vector write `dot(v, v)`"),
             );
             return None;
         }
-        self.expect_unit(&exponent.unit, exponent_span, &UnitTerm::ONE, None, "an exponent");
+        self.expect_unit(
+            &exponent.unit,
+            exponent_span,
+            &UnitTerm::ONE,
+            None,
+            "an exponent",
+        );
         let base_unit = self.solver.resolve(&base.unit);
         if base_unit.is_known().is_some_and(|d| d.is_none()) {
             return Some(Ty::number());
@@ -845,9 +1263,20 @@ impl<'c> BlockChecker<'c> {
         let Some((num, den)) = exponent_value.and_then(rational_of) else {
             let names = self.namer();
             self.diagnostics.push(
-                Diagnostic::new(Code::ExponentNotConstant, format!("the exponent of a value in {} must be a constant number", show_unit(&base_unit, &names)), exponent_span, "not constant")
-                    .with_label(base_span, format!("this is in {}", show_unit(&base_unit, &names)))
-                    .with_help("make the base dimensionless first, e.g. `(x / 1 m)^k`"),
+                Diagnostic::new(
+                    Code::ExponentNotConstant,
+                    format!(
+                        "the exponent of a value in {} must be a constant number",
+                        show_unit(&base_unit, &names)
+                    ),
+                    exponent_span,
+                    "not constant",
+                )
+                .with_label(
+                    base_span,
+                    format!("this is in {}", show_unit(&base_unit, &names)),
+                )
+                .with_help("make the base dimensionless first, e.g. `(x / 1 m)^k`"),
             );
             return None;
         };
@@ -855,7 +1284,12 @@ impl<'c> BlockChecker<'c> {
         match unit {
             Some(unit) => Some(Ty::scalar(unit)),
             None => {
-                self.diagnostics.push(Diagnostic::new(Code::UnitOverflow, "unit exponent out of range", exponent_span, "here"));
+                self.diagnostics.push(Diagnostic::new(
+                    Code::UnitOverflow,
+                    "unit exponent out of range",
+                    exponent_span,
+                    "here",
+                ));
                 None
             }
         }
@@ -879,7 +1313,10 @@ pub fn substitute(unit: &UnitTerm, vars: &[UnitVar]) -> Option<UnitTerm> {
 pub fn substitute_terms(unit: &UnitTerm, terms: &[UnitTerm]) -> Option<UnitTerm> {
     let mut result = UnitTerm::known(unit.dim);
     for (var, exponent) in &unit.vars {
-        let replacement = terms.get(var.0 as usize).cloned().unwrap_or_else(|| UnitTerm::var(*var));
+        let replacement = terms
+            .get(var.0 as usize)
+            .cloned()
+            .unwrap_or_else(|| UnitTerm::var(*var));
         result = result.checked_mul(&replacement.checked_pow(*exponent)?)?;
     }
     Some(result)
@@ -897,16 +1334,27 @@ fn keyword(kind: LocalKind) -> &'static str {
 }
 
 /// A help line for a unit mismatch, where the difference is telling.
-fn unit_hint(found: &UnitTerm, expected: &UnitTerm, names: &dyn Fn(UnitVar) -> String) -> Option<String> {
-    let (Some(found_dim), Some(expected_dim)) = (found.is_known(), expected.is_known()) else { return None };
+fn unit_hint(
+    found: &UnitTerm,
+    expected: &UnitTerm,
+    names: &dyn Fn(UnitVar) -> String,
+) -> Option<String> {
+    let (Some(found_dim), Some(expected_dim)) = (found.is_known(), expected.is_known()) else {
+        return None;
+    };
     if found_dim.is_none() {
-        return Some(format!("write the unit after the number, e.g. `2 {}`", expected_dim.describe().split(' ').next().unwrap_or("m")));
+        return Some(format!(
+            "write the unit after the number, e.g. `2 {}`",
+            expected_dim.describe().split(' ').next().unwrap_or("m")
+        ));
     }
     let ratio = expected_dim.checked_div(&found_dim)?;
     let time = crate::units::Dimension::TIME;
     let ratio_text = show_unit(&UnitTerm::known(ratio), names);
     if ratio == time {
-        return Some("multiply by a time (e.g. the step or a time constant) to get there".to_string());
+        return Some(
+            "multiply by a time (e.g. the step or a time constant) to get there".to_string(),
+        );
     }
     if ratio.checked_mul(&time).is_some_and(|d| d.is_none()) {
         return Some("divide by a time (e.g. a time constant) to get there".to_string());

@@ -47,8 +47,16 @@ impl Graph {
 }
 
 /// Summaries of every block and L001 for every loop.
-pub fn check_loops(program: &Program, in_cycle: &[bool], diagnostics: &mut Vec<Diagnostic>) -> Feedthrough {
-    let mut summaries: Feedthrough = program.blocks.iter().map(|block| vec![Vec::new(); block.locals.len()]).collect();
+pub fn check_loops(
+    program: &Program,
+    in_cycle: &[bool],
+    diagnostics: &mut Vec<Diagnostic>,
+) -> Feedthrough {
+    let mut summaries: Feedthrough = program
+        .blocks
+        .iter()
+        .map(|block| vec![Vec::new(); block.locals.len()])
+        .collect();
     let mut done = vec![false; program.blocks.len()];
     for start in 0..program.blocks.len() {
         // Children first, iteratively.
@@ -65,10 +73,10 @@ pub fn check_loops(program: &Program, in_cycle: &[bool], diagnostics: &mut Vec<D
             }
             stack.push((block, true));
             for instance in &program.blocks[block].instances {
-                if let Some(child) = instance.block {
-                    if !done[child.index()] {
-                        stack.push((child.index(), false));
-                    }
+                if let Some(child) = instance.block
+                    && !done[child.index()]
+                {
+                    stack.push((child.index(), false));
                 }
             }
         }
@@ -76,11 +84,19 @@ pub fn check_loops(program: &Program, in_cycle: &[bool], diagnostics: &mut Vec<D
     summaries
 }
 
-fn summarize(program: &Program, id: BlockId, summaries: &Feedthrough, diagnostics: &mut Vec<Diagnostic>) -> Vec<Vec<LocalId>> {
+fn summarize(
+    program: &Program,
+    id: BlockId,
+    summaries: &Feedthrough,
+    diagnostics: &mut Vec<Diagnostic>,
+) -> Vec<Vec<LocalId>> {
     let block = program.block(id);
     let mut result = vec![Vec::new(); block.locals.len()];
     if block.native {
-        let inputs: Vec<LocalId> = block.locals_of(LocalKind::Input).map(|(local, _)| local).collect();
+        let inputs: Vec<LocalId> = block
+            .locals_of(LocalKind::Input)
+            .map(|(local, _)| local)
+            .collect();
         for (index, local) in block.locals.iter().enumerate() {
             if local.kind == LocalKind::Output {
                 result[index] = local.feedthrough.clone().unwrap_or_else(|| inputs.clone());
@@ -101,16 +117,18 @@ fn summarize(program: &Program, id: BlockId, summaries: &Feedthrough, diagnostic
         if local.kind != LocalKind::Output {
             continue;
         }
-        let Some(&start) = graph.index.get(&Node::Local(LocalId(index as u32))) else { continue };
+        let Some(&start) = graph.index.get(&Node::Local(LocalId(index as u32))) else {
+            continue;
+        };
         let mut seen = vec![false; graph.nodes.len()];
         let mut stack = vec![start];
         seen[start] = true;
         let mut inputs = Vec::new();
         while let Some(node) = stack.pop() {
-            if let Node::Local(local_id) = graph.nodes[node] {
-                if block.local(local_id).kind == LocalKind::Input {
-                    inputs.push(local_id);
-                }
+            if let Node::Local(local_id) = graph.nodes[node]
+                && block.local(local_id).kind == LocalKind::Input
+            {
+                inputs.push(local_id);
             }
             for &previous in &reverse[node] {
                 if !seen[previous] {
@@ -127,7 +145,11 @@ fn summarize(program: &Program, id: BlockId, summaries: &Feedthrough, diagnostic
 
 fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
     let block = program.block(id);
-    let mut graph = Graph { nodes: Vec::new(), index: HashMap::new(), edges: Vec::new() };
+    let mut graph = Graph {
+        nodes: Vec::new(),
+        index: HashMap::new(),
+        edges: Vec::new(),
+    };
     let source = |expr: &Expr| -> Option<Node> {
         match &expr.kind {
             ExprKind::Local(local) => match block.local(*local).kind {
@@ -151,10 +173,10 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
         }
     };
     for (index, local) in block.locals.iter().enumerate() {
-        if local.kind == LocalKind::Let {
-            if let Some(value) = &local.value {
-                add_reads(&mut graph, value, Node::Local(LocalId(index as u32)));
-            }
+        if local.kind == LocalKind::Let
+            && let Some(value) = &local.value
+        {
+            add_reads(&mut graph, value, Node::Local(LocalId(index as u32)));
         }
     }
     for equation in &block.equations {
@@ -167,17 +189,25 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
     }
     for (index, instance) in block.instances.iter().enumerate() {
         let instance_id = InstanceId(index as u32);
-        let Some(child) = instance.block else { continue };
+        let Some(child) = instance.block else {
+            continue;
+        };
         for arg in &instance.args {
             let Some(target) = arg.target else { continue };
             if program.block(child).local(target).kind == LocalKind::Input {
                 add_reads(&mut graph, &arg.value, Node::ChildIn(instance_id, target));
             }
         }
-        let Some(summary) = summaries.get(child.index()) else { continue };
+        let Some(summary) = summaries.get(child.index()) else {
+            continue;
+        };
         for (output, inputs) in summary.iter().enumerate() {
             for input in inputs {
-                graph.edge(Node::ChildIn(instance_id, *input), Node::ChildOut(instance_id, LocalId(output as u32)), instance.span);
+                graph.edge(
+                    Node::ChildIn(instance_id, *input),
+                    Node::ChildOut(instance_id, LocalId(output as u32)),
+                    instance.span,
+                );
             }
         }
     }
@@ -189,7 +219,10 @@ fn node_name(program: &Program, block: &Block, node: Node) -> String {
         Node::Local(local) => block.local(local).name.name.clone(),
         Node::ChildIn(instance, port) | Node::ChildOut(instance, port) => {
             let inst = &block.instances[instance.index()];
-            let port = inst.block.map(|child| program.block(child).local(port).name.name.clone()).unwrap_or_default();
+            let port = inst
+                .block
+                .map(|child| program.block(child).local(port).name.name.clone())
+                .unwrap_or_default();
             format!("{}.{port}", inst.name.name)
         }
     }
@@ -197,7 +230,12 @@ fn node_name(program: &Program, block: &Block, node: Node) -> String {
 
 /// Tarjan's strongly connected components, iteratively; each cyclic component is reported
 /// once, as one concrete cycle through it.
-fn report_cycles(program: &Program, block: &Block, graph: &Graph, diagnostics: &mut Vec<Diagnostic>) {
+fn report_cycles(
+    program: &Program,
+    block: &Block,
+    graph: &Graph,
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     let count = graph.nodes.len();
     let mut index_of = vec![usize::MAX; count];
     let mut low = vec![0usize; count];
@@ -244,7 +282,8 @@ fn report_cycles(program: &Program, block: &Block, graph: &Graph, diagnostics: &
                         break;
                     }
                 }
-                let cyclic = component.len() > 1 || graph.edges[node].iter().any(|(to, _)| *to == node);
+                let cyclic =
+                    component.len() > 1 || graph.edges[node].iter().any(|(to, _)| *to == node);
                 if cyclic {
                     components.push(component);
                 }
@@ -256,13 +295,26 @@ fn report_cycles(program: &Program, block: &Block, graph: &Graph, diagnostics: &
     }
 }
 
-fn report_cycle(program: &Program, block: &Block, graph: &Graph, component: &[usize], diagnostics: &mut Vec<Diagnostic>) {
+fn report_cycle(
+    program: &Program,
+    block: &Block,
+    graph: &Graph,
+    component: &[usize],
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     let member: std::collections::HashSet<usize> = component.iter().copied().collect();
     // Start at the member that comes first in the text, for stable messages.
     let start = component
         .iter()
         .copied()
-        .min_by_key(|node| graph.edges[*node].iter().filter(|(to, _)| member.contains(to)).map(|(_, span)| span.start).min().unwrap_or(u32::MAX))
+        .min_by_key(|node| {
+            graph.edges[*node]
+                .iter()
+                .filter(|(to, _)| member.contains(to))
+                .map(|(_, span)| span.start)
+                .min()
+                .unwrap_or(u32::MAX)
+        })
         .unwrap_or(component[0]);
     // Breadth-first search for the shortest way back to `start`.
     let mut previous: HashMap<usize, (usize, Span)> = HashMap::new();
@@ -296,30 +348,63 @@ fn report_cycle(program: &Program, block: &Block, graph: &Graph, component: &[us
         if node == start {
             break;
         }
-        let Some(&(before, before_span)) = previous.get(&node) else { break };
+        let Some(&(before, before_span)) = previous.get(&node) else {
+            break;
+        };
         to = node;
         node = before;
         span = before_span;
     }
     hops.reverse();
-    let mut names: Vec<String> = hops.iter().map(|(from, _, _)| node_name(program, block, graph.nodes[*from])).collect();
+    let mut names: Vec<String> = hops
+        .iter()
+        .map(|(from, _, _)| node_name(program, block, graph.nodes[*from]))
+        .collect();
     names.dedup();
     if let Some(first) = names.first().cloned() {
         names.push(first);
     }
-    let primary = hops.iter().map(|(_, _, span)| *span).min_by_key(|span| span.start).unwrap_or(block.name.span);
-    let mut diagnostic = Diagnostic::new(Code::AlgebraicLoop, format!("algebraic loop in `{}`: {}", block.name.name, names.join(" → ")), primary, "");
+    let primary = hops
+        .iter()
+        .map(|(_, _, span)| *span)
+        .min_by_key(|span| span.start)
+        .unwrap_or(block.name.span);
+    let mut diagnostic = Diagnostic::new(
+        Code::AlgebraicLoop,
+        format!(
+            "algebraic loop in `{}`: {}",
+            block.name.name,
+            names.join(" → ")
+        ),
+        primary,
+        "",
+    );
     diagnostic.labels.clear();
     for (index, (from, to, span)) in hops.iter().enumerate() {
         let from_name = node_name(program, block, graph.nodes[*from]);
         let to_name = node_name(program, block, graph.nodes[*to]);
         let message = match (graph.nodes[*from], graph.nodes[*to]) {
-            (Node::ChildIn(..), Node::ChildOut(..)) => format!("`{to_name}` depends directly on `{from_name}`"),
+            (Node::ChildIn(..), Node::ChildOut(..)) => {
+                format!("`{to_name}` depends directly on `{from_name}`")
+            }
             _ => format!("`{to_name}` reads `{from_name}`"),
         };
         let primary = index == 0;
-        diagnostic.labels.push(crate::base::Label { span: *span, message, primary });
+        diagnostic.labels.push(crate::base::Label {
+            span: *span,
+            message,
+            primary,
+        });
     }
-    diagnostic = diagnostic.with_help("break the loop with a state on one hop: a lag or integrator (`core::Lag`), a discrete delay, or solve the equation by hand");
+    let hint = hops.iter().find(|(from, to, _)| !matches!((graph.nodes[*from], graph.nodes[*to]), (Node::ChildIn(..), Node::ChildOut(..))));
+    let help = match hint {
+        Some((from, to, _)) => format!(
+            "a state on any hop breaks the loop: e.g. pass `{}` through a lag or integrator (`core::Lag`) or a discrete delay before `{}` uses it, or solve the equation by hand",
+            node_name(program, block, graph.nodes[*from]),
+            node_name(program, block, graph.nodes[*to])
+        ),
+        None => "a state on any hop breaks the loop: a lag or integrator (`core::Lag`) or a discrete delay, or solve the equation by hand".to_string(),
+    };
+    diagnostic = diagnostic.with_help(help);
     diagnostics.push(diagnostic);
 }

@@ -5,8 +5,8 @@
 //! reads files and never evaluates signals; it folds only constant expressions.
 
 mod builtins;
-pub mod consteval;
 mod constant;
+pub mod consteval;
 pub mod infer;
 pub mod loops;
 mod structure;
@@ -36,7 +36,12 @@ pub fn check(program: &hir::Program) -> Checked {
     let signatures = infer::signatures(program, &mut diagnostics);
     let mut block_types = Vec::with_capacity(program.blocks.len());
     for index in 0..program.blocks.len() {
-        let checker = infer::BlockChecker::new(program, &signatures, Some(hir::BlockId(index as u32)), &mut diagnostics);
+        let checker = infer::BlockChecker::new(
+            program,
+            &signatures,
+            Some(hir::BlockId(index as u32)),
+            &mut diagnostics,
+        );
         block_types.push(checker.check_block());
     }
     for constant in &program.consts {
@@ -51,23 +56,45 @@ pub fn check(program: &hir::Program) -> Checked {
     for study in &program.studies {
         study::check_study(program, &signatures, &block_types, study, &mut diagnostics);
     }
-    Checked { block_types, feedthrough, diagnostics }
+    Checked {
+        block_types,
+        feedthrough,
+        diagnostics,
+    }
 }
 
-fn check_const(program: &hir::Program, signatures: &[infer::Signature], constant: &hir::Const, diagnostics: &mut Vec<Diagnostic>) {
+fn check_const(
+    program: &hir::Program,
+    signatures: &[infer::Signature],
+    constant: &hir::Const,
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     let mut checker = infer::BlockChecker::new(program, signatures, None, diagnostics);
     let found = checker.infer(&constant.value);
     if let (Some(found), Some(ty)) = (found, &constant.ty) {
         let mut sink = Vec::new();
         if let Some(declared) = types::read_type(ty, &[], &mut sink) {
-            checker.expect_ty(&found, constant.value.span, &declared, Some(constant.name.span), &format!("constant `{}`", constant.name.name));
+            checker.expect_ty(
+                &found,
+                constant.value.span,
+                &declared,
+                Some(constant.name.span),
+                &format!("constant `{}`", constant.name.name),
+            );
         }
         checker.diagnostics.extend(sink);
     }
-    if checker.const_value(&constant.value).is_none() && !matches!(constant.value.kind, hir::ExprKind::Error) {
+    if checker.const_value(&constant.value).is_none()
+        && !matches!(constant.value.kind, hir::ExprKind::Error)
+    {
         checker.diagnostics.push(
-            crate::base::Diagnostic::new(crate::base::Code::NotConstant, format!("constant `{}` is not constant", constant.name.name), constant.value.span, "cannot be computed before the run")
-                .with_help("constants are made of numbers, units and other constants"),
+            crate::base::Diagnostic::new(
+                crate::base::Code::NotConstant,
+                format!("constant `{}` is not constant", constant.name.name),
+                constant.value.span,
+                "cannot be computed before the run",
+            )
+            .with_help("constants are made of numbers, units and other constants"),
         );
     }
 }

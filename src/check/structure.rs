@@ -3,8 +3,8 @@
 
 use std::collections::HashMap;
 
-use super::consteval::{self, ConstEnv, Value};
 use super::constant::reads;
+use super::consteval::{self, ConstEnv, Value};
 use crate::base::{Code, Diagnostic, Span};
 use crate::resolve::hir::*;
 use crate::syntax::ast::StudyKind;
@@ -34,12 +34,47 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
     }
     for equation in &block.equations {
         match &equation.target {
-            Target::Output(local) => twice(&mut defined, *local, equation.span, block, diagnostics, "output"),
-            Target::Der(local) => twice(&mut derived, *local, equation.span, block, diagnostics, "derivative of"),
-            Target::InstanceInput { instance, index, port, span } => {
-                let element = index.as_deref().and_then(|index| consteval::eval(index, ConstEnv { program, block: Some(id), locals: None })).and_then(|value| value.scalar()).map(|value| value as i64);
+            Target::Output(local) => twice(
+                &mut defined,
+                *local,
+                equation.span,
+                block,
+                diagnostics,
+                "output",
+            ),
+            Target::Der(local) => twice(
+                &mut derived,
+                *local,
+                equation.span,
+                block,
+                diagnostics,
+                "derivative of",
+            ),
+            Target::InstanceInput {
+                instance,
+                index,
+                port,
+                span,
+            } => {
+                let element = index
+                    .as_deref()
+                    .and_then(|index| {
+                        consteval::eval(
+                            index,
+                            ConstEnv {
+                                program,
+                                block: Some(id),
+                                locals: None,
+                            },
+                        )
+                    })
+                    .and_then(|value| value.scalar())
+                    .map(|value| value as i64);
                 let all = (*instance, *port, None);
-                if let Some(previous) = driven.get(&all).copied().or_else(|| element.and_then(|element| driven.get(&(*instance, *port, Some(element))).copied())) {
+                if let Some(previous) = driven.get(&all).copied().or_else(|| {
+                    element
+                        .and_then(|element| driven.get(&(*instance, *port, Some(element))).copied())
+                }) {
                     let name = port_name(program, block, *instance, *port);
                     diagnostics.push(
                         Diagnostic::new(Code::MultipleDrivers, format!("input `{name}` is driven twice"), *span, "driven again here")
@@ -56,27 +91,52 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
         let local_id = LocalId(index as u32);
         match local.kind {
             LocalKind::Output if !defined.contains_key(&local_id) => diagnostics.push(
-                Diagnostic::new(Code::UndefinedOutput, format!("output `{}` is never defined", local.name.name), local.name.span, "no equation defines it")
-                    .with_help(format!("add an equation `{} = …`", local.name.name)),
+                Diagnostic::new(
+                    Code::UndefinedOutput,
+                    format!("output `{}` is never defined", local.name.name),
+                    local.name.span,
+                    "no equation defines it",
+                )
+                .with_help(format!("add an equation `{} = …`", local.name.name)),
             ),
             LocalKind::State if !derived.contains_key(&local_id) => diagnostics.push(
-                Diagnostic::new(Code::StateWithoutDerivative, format!("state `{}` has no derivative", local.name.name), local.name.span, "no `der` equation")
-                    .with_help(format!("add `der {} = …`", local.name.name)),
+                Diagnostic::new(
+                    Code::StateWithoutDerivative,
+                    format!("state `{}` has no derivative", local.name.name),
+                    local.name.span,
+                    "no `der` equation",
+                )
+                .with_help(format!("add `der {} = …`", local.name.name)),
             ),
             _ => {}
         }
     }
     for (index, instance) in block.instances.iter().enumerate() {
-        let Some(child) = instance.block else { continue };
+        let Some(child) = instance.block else {
+            continue;
+        };
         let child_block = program.block(child);
         for (port, local) in child_block.locals_of(LocalKind::Input) {
             let instance_id = InstanceId(index as u32);
-            let any = driven.keys().any(|(i, p, _)| *i == instance_id && *p == port);
+            let any = driven
+                .keys()
+                .any(|(i, p, _)| *i == instance_id && *p == port);
             if !any && local.value.is_none() {
                 diagnostics.push(
-                    Diagnostic::new(Code::UndrivenInput, format!("input `{}.{}` is not driven", instance.name.name, local.name.name), instance.name.span, format!("`{}` needs a signal", local.name.name))
-                        .with_label(local.name.span, "declared here without a default")
-                        .with_help(format!("connect it, `{}.{} = …`, or pass it: `{}({} = …)`", instance.name.name, local.name.name, child_block.name.name, local.name.name)),
+                    Diagnostic::new(
+                        Code::UndrivenInput,
+                        format!(
+                            "input `{}.{}` is not driven",
+                            instance.name.name, local.name.name
+                        ),
+                        instance.name.span,
+                        format!("`{}` needs a signal", local.name.name),
+                    )
+                    .with_label(local.name.span, "declared here without a default")
+                    .with_help(format!(
+                        "connect it, `{}.{} = …`, or pass it: `{}({} = …)`",
+                        instance.name.name, local.name.name, child_block.name.name, local.name.name
+                    )),
                 );
             }
         }
@@ -86,16 +146,31 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
 
 fn port_name(program: &Program, block: &Block, instance: InstanceId, port: LocalId) -> String {
     let inst = &block.instances[instance.index()];
-    let port = inst.block.map(|child| program.block(child).local(port).name.name.clone()).unwrap_or_default();
+    let port = inst
+        .block
+        .map(|child| program.block(child).local(port).name.name.clone())
+        .unwrap_or_default();
     format!("{}.{port}", inst.name.name)
 }
 
-fn twice(map: &mut HashMap<LocalId, Span>, local: LocalId, span: Span, block: &Block, diagnostics: &mut Vec<Diagnostic>, what: &str) {
+fn twice(
+    map: &mut HashMap<LocalId, Span>,
+    local: LocalId,
+    span: Span,
+    block: &Block,
+    diagnostics: &mut Vec<Diagnostic>,
+    what: &str,
+) {
     if let Some(previous) = map.get(&local) {
         diagnostics.push(
-            Diagnostic::new(Code::MultipleDrivers, format!("{what} `{}` is defined twice", block.local(local).name.name), span, "defined again here")
-                .with_label(*previous, "first defined here")
-                .with_help("keep one equation"),
+            Diagnostic::new(
+                Code::MultipleDrivers,
+                format!("{what} `{}` is defined twice", block.local(local).name.name),
+                span,
+                "defined again here",
+            )
+            .with_label(*previous, "first defined here")
+            .with_help("keep one equation"),
         );
         return;
     }
@@ -133,7 +208,10 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
     }
     for equation in &block.equations {
         reads(&equation.value, &mut visit);
-        if let Target::InstanceInput { index: Some(index), .. } = &equation.target {
+        if let Target::InstanceInput {
+            index: Some(index), ..
+        } = &equation.target
+        {
             reads(index, &mut visit);
         }
     }
@@ -144,18 +222,33 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
         }
         match local.kind {
             LocalKind::Let => diagnostics.push(
-                Diagnostic::new(Code::UnusedLet, format!("`{}` is never used", local.name.name), local.name.span, "never read")
-                    .with_help(format!("remove it, or prefix it with `_` (`_{}`) to keep it for logging", local.name.name)),
+                Diagnostic::new(
+                    Code::UnusedLet,
+                    format!("`{}` is never used", local.name.name),
+                    local.name.span,
+                    "never read",
+                )
+                .with_help(format!(
+                    "remove it, or prefix it with `_` (`_{}`) to keep it for logging",
+                    local.name.name
+                )),
             ),
             LocalKind::Input => diagnostics.push(
-                Diagnostic::new(Code::UnusedInput, format!("input `{}` is never used", local.name.name), local.name.span, "never read")
-                    .with_help("remove it, or prefix it with `_` to keep the port"),
+                Diagnostic::new(
+                    Code::UnusedInput,
+                    format!("input `{}` is never used", local.name.name),
+                    local.name.span,
+                    "never read",
+                )
+                .with_help("remove it, or prefix it with `_` to keep the port"),
             ),
             _ => {}
         }
     }
     for (index, instance) in block.instances.iter().enumerate() {
-        let Some(child) = instance.block else { continue };
+        let Some(child) = instance.block else {
+            continue;
+        };
         let outputs: Vec<String> = program
             .block(child)
             .locals_of(LocalKind::Output)
@@ -165,8 +258,21 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
         let total = program.block(child).locals_of(LocalKind::Output).count();
         if !outputs.is_empty() && total > 0 && !instance.name.name.starts_with('_') {
             diagnostics.push(
-                Diagnostic::new(Code::UnusedOutput, format!("output{} {} of `{}` never read", if outputs.len() == 1 { "" } else { "s" }, outputs.join(", "), instance.name.name), instance.name.span, "instance with unread outputs")
-                    .with_help(format!("connect them, or name the instance `_{}` if they are not needed", instance.name.name)),
+                Diagnostic::new(
+                    Code::UnusedOutput,
+                    format!(
+                        "output{} {} of `{}` never read",
+                        if outputs.len() == 1 { "" } else { "s" },
+                        outputs.join(", "),
+                        instance.name.name
+                    ),
+                    instance.name.span,
+                    "instance with unread outputs",
+                )
+                .with_help(format!(
+                    "connect them, or name the instance `_{}` if they are not needed",
+                    instance.name.name
+                )),
             );
         }
     }
@@ -194,7 +300,9 @@ pub fn check_recursion(program: &Program, diagnostics: &mut Vec<Diagnostic>) -> 
             if let Some(last) = stack.last_mut() {
                 last.1 += 1;
             }
-            let Some(child) = instances[next].block else { continue };
+            let Some(child) = instances[next].block else {
+                continue;
+            };
             let child = child.index();
             match state[child] {
                 0 => {
@@ -203,7 +311,10 @@ pub fn check_recursion(program: &Program, diagnostics: &mut Vec<Diagnostic>) -> 
                 }
                 1 => {
                     let from = stack.iter().position(|(b, _)| *b == child).unwrap_or(0);
-                    let chain: Vec<(usize, usize)> = stack[from..].iter().map(|(b, n)| (*b, n.saturating_sub(1))).collect();
+                    let chain: Vec<(usize, usize)> = stack[from..]
+                        .iter()
+                        .map(|(b, n)| (*b, n.saturating_sub(1)))
+                        .collect();
                     report_cycle(program, &chain, diagnostics);
                     for (b, _) in &chain {
                         in_cycle[*b] = true;
@@ -217,7 +328,10 @@ pub fn check_recursion(program: &Program, diagnostics: &mut Vec<Diagnostic>) -> 
 }
 
 fn report_cycle(program: &Program, chain: &[(usize, usize)], diagnostics: &mut Vec<Diagnostic>) {
-    let mut names: Vec<String> = chain.iter().map(|(block, _)| program.blocks[*block].name.name.clone()).collect();
+    let mut names: Vec<String> = chain
+        .iter()
+        .map(|(block, _)| program.blocks[*block].name.name.clone())
+        .collect();
     if let Some(first) = names.first().cloned() {
         names.push(first);
     }
@@ -233,20 +347,34 @@ fn report_cycle(program: &Program, chain: &[(usize, usize)], diagnostics: &mut V
     .with_help("a block cannot contain itself; break the chain or use an instance array of a different block");
     for (block, index) in &chain[..chain.len() - 1] {
         let instance = &program.blocks[*block].instances[*index];
-        diagnostic = diagnostic.with_label(instance.span, format!("`{}` contains `{}`", program.blocks[*block].name.name, instance.block_name.name));
+        diagnostic = diagnostic.with_label(
+            instance.span,
+            format!(
+                "`{}` contains `{}`",
+                program.blocks[*block].name.name, instance.block_name.name
+            ),
+        );
     }
     diagnostics.push(diagnostic);
 }
 
 /// Walk the instance tree of every sim's model, folding params, and enforce the limits.
-pub fn check_instance_trees(program: &Program, in_cycle: &[bool], diagnostics: &mut Vec<Diagnostic>) {
+pub fn check_instance_trees(
+    program: &Program,
+    in_cycle: &[bool],
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     for study in &program.studies {
         if study.kind != StudyKind::Sim {
             continue;
         }
         for stmt in &study.stmts {
-            let StudyStmt::Setting { key, value, .. } = stmt else { continue };
-            let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind) else { continue };
+            let StudyStmt::Setting { key, value, .. } = stmt else {
+                continue;
+            };
+            let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind) else {
+                continue;
+            };
             let Some(root) = instance.block else { continue };
             if in_cycle.get(root.index()).copied().unwrap_or(true) {
                 continue;
@@ -254,9 +382,28 @@ pub fn check_instance_trees(program: &Program, in_cycle: &[bool], diagnostics: &
             let args: Vec<(LocalId, Option<Value>)> = instance
                 .args
                 .iter()
-                .filter_map(|arg| Some((arg.target?, consteval::eval(&arg.value, ConstEnv { program, block: None, locals: None }))))
+                .filter_map(|arg| {
+                    Some((
+                        arg.target?,
+                        consteval::eval(
+                            &arg.value,
+                            ConstEnv {
+                                program,
+                                block: None,
+                                locals: None,
+                            },
+                        ),
+                    ))
+                })
                 .collect();
-            let mut walk = TreeWalk { program, in_cycle, count: 0, reported: false, diagnostics, span: instance.span };
+            let mut walk = TreeWalk {
+                program,
+                in_cycle,
+                count: 0,
+                reported: false,
+                diagnostics,
+                span: instance.span,
+            };
             walk.visit(root, &args, 1);
         }
     }
@@ -279,10 +426,19 @@ impl TreeWalk<'_> {
         self.count += 1;
         if self.count > MAX_INSTANCES || depth > MAX_DEPTH {
             self.reported = true;
-            let (what, limit) = if depth > MAX_DEPTH { ("nested deeper than", MAX_DEPTH as u64) } else { ("has more instances than", MAX_INSTANCES) };
+            let (what, limit) = if depth > MAX_DEPTH {
+                ("nested deeper than", MAX_DEPTH as u64)
+            } else {
+                ("has more instances than", MAX_INSTANCES)
+            };
             self.diagnostics.push(
-                Diagnostic::new(Code::LimitExceeded, format!("the model {what} {limit}"), self.span, "this model")
-                    .with_help("reduce the size of instance arrays or the depth of the hierarchy"),
+                Diagnostic::new(
+                    Code::LimitExceeded,
+                    format!("the model {what} {limit}"),
+                    self.span,
+                    "this model",
+                )
+                .with_help("reduce the size of instance arrays or the depth of the hierarchy"),
             );
             return;
         }
@@ -293,21 +449,38 @@ impl TreeWalk<'_> {
             if local.kind != LocalKind::Param {
                 continue;
             }
-            let given = args.iter().find(|(target, _)| target.index() == index).map(|(_, value)| value.clone());
+            let given = args
+                .iter()
+                .find(|(target, _)| target.index() == index)
+                .map(|(_, value)| value.clone());
             values[index] = match given {
                 Some(value) => value,
-                None => local.value.as_ref().and_then(|default| consteval::eval(default, ConstEnv { program: self.program, block: Some(block_id), locals: Some(&values) })),
+                None => local.value.as_ref().and_then(|default| {
+                    consteval::eval(
+                        default,
+                        ConstEnv {
+                            program: self.program,
+                            block: Some(block_id),
+                            locals: Some(&values),
+                        },
+                    )
+                }),
             };
         }
         for instance in &block.instances {
-            let Some(child) = instance.block else { continue };
+            let Some(child) = instance.block else {
+                continue;
+            };
             if self.in_cycle.get(child.index()).copied().unwrap_or(true) {
                 continue;
             }
             let elements: Vec<Option<Value>> = match &instance.array {
                 None => vec![None],
                 Some(array) => match self.iterate(block_id, &values, array) {
-                    Some(elements) => elements.into_iter().map(|value| Some(Value::Scalar(value))).collect(),
+                    Some(elements) => elements
+                        .into_iter()
+                        .map(|value| Some(Value::Scalar(value)))
+                        .collect(),
                     None => continue,
                 },
             };
@@ -316,15 +489,27 @@ impl TreeWalk<'_> {
                     return;
                 }
                 let mut scope = values.clone();
-                if let (Some(array), Some(element)) = (&instance.array, element) {
-                    if let Some(slot) = scope.get_mut(array.var.index()) {
-                        *slot = Some(element);
-                    }
+                if let (Some(array), Some(element)) = (&instance.array, element)
+                    && let Some(slot) = scope.get_mut(array.var.index())
+                {
+                    *slot = Some(element);
                 }
                 let child_args: Vec<(LocalId, Option<Value>)> = instance
                     .args
                     .iter()
-                    .filter_map(|arg| Some((arg.target?, consteval::eval(&arg.value, ConstEnv { program: self.program, block: Some(block_id), locals: Some(&scope) }))))
+                    .filter_map(|arg| {
+                        Some((
+                            arg.target?,
+                            consteval::eval(
+                                &arg.value,
+                                ConstEnv {
+                                    program: self.program,
+                                    block: Some(block_id),
+                                    locals: Some(&scope),
+                                },
+                            ),
+                        ))
+                    })
                     .collect();
                 self.visit(child, &child_args, depth + 1);
             }
@@ -332,21 +517,43 @@ impl TreeWalk<'_> {
     }
 
     /// The values an instance array iterates over.
-    fn iterate(&mut self, block: BlockId, values: &[Option<Value>], array: &ArraySpec) -> Option<Vec<f64>> {
-        let env = ConstEnv { program: self.program, block: Some(block), locals: Some(values) };
+    fn iterate(
+        &mut self,
+        block: BlockId,
+        values: &[Option<Value>],
+        array: &ArraySpec,
+    ) -> Option<Vec<f64>> {
+        let env = ConstEnv {
+            program: self.program,
+            block: Some(block),
+            locals: Some(values),
+        };
         match &array.iter.kind {
             ExprKind::Range { lo, hi } => {
-                let (lo_value, hi_value) = (consteval::eval(lo, env)?.scalar()?, consteval::eval(hi, env)?.scalar()?);
+                let (lo_value, hi_value) = (
+                    consteval::eval(lo, env)?.scalar()?,
+                    consteval::eval(hi, env)?.scalar()?,
+                );
                 if lo_value.fract() != 0.0 || hi_value.fract() != 0.0 {
-                    self.diagnostics.push(Diagnostic::new(Code::InvalidArgument, "range bounds must be whole numbers", array.iter.span, "not whole"));
+                    self.diagnostics.push(Diagnostic::new(
+                        Code::InvalidArgument,
+                        "range bounds must be whole numbers",
+                        array.iter.span,
+                        "not whole",
+                    ));
                     return None;
                 }
                 let length = hi_value - lo_value + 1.0;
                 if length > MAX_INSTANCES as f64 {
                     self.reported = true;
                     self.diagnostics.push(
-                        Diagnostic::new(Code::LimitExceeded, format!("instance array of {length} elements"), array.iter.span, "too many instances")
-                            .with_help(format!("a model holds at most {MAX_INSTANCES} instances")),
+                        Diagnostic::new(
+                            Code::LimitExceeded,
+                            format!("instance array of {length} elements"),
+                            array.iter.span,
+                            "too many instances",
+                        )
+                        .with_help(format!("a model holds at most {MAX_INSTANCES} instances")),
                     );
                     return None;
                 }

@@ -28,7 +28,13 @@ const SOLVERS: &[(&str, &[&str])] = &[
 ];
 
 /// Check one study.
-pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[BlockTypes], study: &Study, diagnostics: &mut Vec<Diagnostic>) {
+pub fn check_study(
+    program: &Program,
+    signatures: &[Signature],
+    block_types: &[BlockTypes],
+    study: &Study,
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     let mut checker = BlockChecker::new(program, signatures, None, diagnostics);
     let allowed = match study.kind {
         StudyKind::Sim => SIM_SETTINGS,
@@ -37,13 +43,15 @@ pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[B
     let mut seen: Vec<(String, Span)> = Vec::new();
     // The model first: paths are typed against it.
     for stmt in &study.stmts {
-        if let StudyStmt::Setting { key, value, .. } = stmt {
-            if key.name == "model" {
-                if let ExprKind::Model(instance) = &value.kind {
-                    let root_units = check_model(&mut checker, instance);
-                    checker.study = Some(StudyScope { block_types, root_units });
-                }
-            }
+        if let StudyStmt::Setting { key, value, .. } = stmt
+            && key.name == "model"
+            && let ExprKind::Model(instance) = &value.kind
+        {
+            let root_units = check_model(&mut checker, instance);
+            checker.study = Some(StudyScope {
+                block_types,
+                root_units,
+            });
         }
     }
     if study.kind == StudyKind::Dispersion {
@@ -59,12 +67,18 @@ pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[B
             let mut sink = Vec::new();
             let mut sim_checker = BlockChecker::new(program, signatures, None, &mut sink);
             for stmt in &sim.stmts {
-                if let StudyStmt::Setting { key, value, .. } = stmt {
-                    if let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind) {
-                        let root_units = check_model(&mut sim_checker, instance);
-                        let root_units = root_units.iter().map(|unit| sim_checker.solver.resolve(unit)).collect();
-                        checker.study = Some(StudyScope { block_types, root_units });
-                    }
+                if let StudyStmt::Setting { key, value, .. } = stmt
+                    && let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind)
+                {
+                    let root_units = check_model(&mut sim_checker, instance);
+                    let root_units = root_units
+                        .iter()
+                        .map(|unit| sim_checker.solver.resolve(unit))
+                        .collect();
+                    checker.study = Some(StudyScope {
+                        block_types,
+                        root_units,
+                    });
                 }
             }
         }
@@ -75,7 +89,13 @@ pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[B
                 if let Some((_, previous)) = seen.iter().find(|(name, _)| *name == key.name) {
                     let previous = *previous;
                     checker.diagnostics.push(
-                        Diagnostic::new(Code::MultipleDrivers, format!("`{}` is set twice", key.name), key.span, "set again here").with_label(previous, "first set here"),
+                        Diagnostic::new(
+                            Code::MultipleDrivers,
+                            format!("`{}` is set twice", key.name),
+                            key.span,
+                            "set again here",
+                        )
+                        .with_label(previous, "first set here"),
                     );
                     continue;
                 }
@@ -89,27 +109,59 @@ pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[B
             StudyStmt::When { key, cond, .. } => {
                 if key.name != "stop" || study.kind != StudyKind::Sim {
                     checker.diagnostics.push(
-                        Diagnostic::new(Code::UnknownSetting, format!("unknown statement `{} when`", key.name), key.span, "not known here")
-                            .with_help("a sim may stop on a condition: `stop when model.h < 0 m`"),
+                        Diagnostic::new(
+                            Code::UnknownSetting,
+                            format!("unknown statement `{} when`", key.name),
+                            key.span,
+                            "not known here",
+                        )
+                        .with_help("a sim may stop on a condition: `stop when model.h < 0 m`"),
                     );
                     continue;
                 }
-                if let Some(ty) = checker.infer(cond) {
-                    if ty.shape != Shape::Bool {
-                        checker.diagnostics.push(Diagnostic::new(Code::NotBool, "`stop when` needs a condition", cond.span, "not a boolean").with_help("compare: `model.h < 0 m`"));
-                    }
+                if let Some(ty) = checker.infer(cond)
+                    && ty.shape != Shape::Bool
+                {
+                    checker.diagnostics.push(
+                        Diagnostic::new(
+                            Code::NotBool,
+                            "`stop when` needs a condition",
+                            cond.span,
+                            "not a boolean",
+                        )
+                        .with_help("compare: `model.h < 0 m`"),
+                    );
                 }
             }
-            StudyStmt::Directive { key, entries, every, span } => {
+            StudyStmt::Directive {
+                key,
+                entries,
+                every,
+                span,
+            } => {
                 let expected = match study.kind {
                     StudyKind::Sim => "log",
                     StudyKind::Dispersion => "record",
                 };
                 if key.name != expected {
-                    let mut diagnostic = Diagnostic::new(Code::UnknownSetting, format!("unknown statement `{}`", key.name), key.span, "not known here")
-                        .with_help(format!("a {} lists signals with `{expected} a, b, …`", if study.kind == StudyKind::Sim { "sim" } else { "dispersion" }));
+                    let mut diagnostic = Diagnostic::new(
+                        Code::UnknownSetting,
+                        format!("unknown statement `{}`", key.name),
+                        key.span,
+                        "not known here",
+                    )
+                    .with_help(format!(
+                        "a {} lists signals with `{expected} a, b, …`",
+                        if study.kind == StudyKind::Sim {
+                            "sim"
+                        } else {
+                            "dispersion"
+                        }
+                    ));
                     if key.name == "log" || key.name == "record" {
-                        diagnostic = diagnostic.with_note(format!("`log` belongs in a sim, `record` in a dispersion"));
+                        diagnostic = diagnostic.with_note(
+                            "`log` belongs in a sim, `record` in a dispersion".to_string(),
+                        );
                     }
                     checker.diagnostics.push(diagnostic);
                     continue;
@@ -119,14 +171,21 @@ pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[B
                 }
                 if let Some(every) = every {
                     if study.kind == StudyKind::Dispersion {
-                        checker.diagnostics.push(Diagnostic::new(Code::UnknownSetting, "`record` takes no `every`", every.span, "values are recorded once, at the end of each run"));
+                        checker.diagnostics.push(Diagnostic::new(
+                            Code::UnknownSetting,
+                            "`record` takes no `every`",
+                            every.span,
+                            "values are recorded once, at the end of each run",
+                        ));
                     } else {
                         time_value(&mut checker, every, "`every`");
                     }
                 }
                 let _ = span;
             }
-            StudyStmt::Vary { key, target, dist, .. } => {
+            StudyStmt::Vary {
+                key, target, dist, ..
+            } => {
                 if key.name != "vary" || study.kind != StudyKind::Dispersion {
                     checker.diagnostics.push(
                         Diagnostic::new(Code::UnknownSetting, format!("unknown statement `{} … ~ …`", key.name), key.span, "not known here")
@@ -145,14 +204,19 @@ pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[B
     for name in required {
         if !seen.iter().any(|(key, _)| key == name) {
             checker.diagnostics.push(
-                Diagnostic::new(Code::MissingSetting, format!("`{}` has no `{name}`", study.name.name), study.name.span, format!("missing `{name} = …`"))
-                    .with_help(match *name {
-                        "model" => "add `model = Block(…)`",
-                        "solver" => "add e.g. `solver = rk4(dt = 1 ms)`",
-                        "stop" => "add the end time, e.g. `stop = 60 s`",
-                        "sim" => "add `sim = name_of_a_sim`",
-                        _ => "add `runs = 1000`",
-                    }),
+                Diagnostic::new(
+                    Code::MissingSetting,
+                    format!("`{}` has no `{name}`", study.name.name),
+                    study.name.span,
+                    format!("missing `{name} = …`"),
+                )
+                .with_help(match *name {
+                    "model" => "add `model = Block(…)`",
+                    "solver" => "add e.g. `solver = rk4(dt = 1 ms)`",
+                    "stop" => "add the end time, e.g. `stop = 60 s`",
+                    "sim" => "add `sim = name_of_a_sim`",
+                    _ => "add `runs = 1000`",
+                }),
             );
         }
     }
@@ -161,18 +225,40 @@ pub fn check_study(program: &Program, signatures: &[Signature], block_types: &[B
 /// Check the model instantiation; returns the units of its unit parameters.
 fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm> {
     let vars = checker.fresh_instance_vars(instance);
-    let Some(block_id) = instance.block else { return Vec::new() };
+    let Some(block_id) = instance.block else {
+        return Vec::new();
+    };
     let block = checker.program.block(block_id);
     for arg in &instance.args {
         let Some(target) = arg.target else { continue };
-        let Some(declared) = checker.signatures[block_id.index()].declared.get(target.index()).cloned().flatten() else { continue };
-        let Some(unit) = super::infer::substitute(&declared.unit, &vars) else { continue };
+        let Some(declared) = checker.signatures[block_id.index()]
+            .declared
+            .get(target.index())
+            .cloned()
+            .flatten()
+        else {
+            continue;
+        };
+        let Some(unit) = super::infer::substitute(&declared.unit, &vars) else {
+            continue;
+        };
         let expected = declared.with_unit(unit);
         if let Some(found) = checker.infer(&arg.value) {
-            checker.expect_ty(&found, arg.value.span, &expected, Some(block.local(target).name.span), &format!("argument `{}`", arg.name.name));
+            checker.expect_ty(
+                &found,
+                arg.value.span,
+                &expected,
+                Some(block.local(target).name.span),
+                &format!("argument `{}`", arg.name.name),
+            );
         }
         if !super::constant::is_constant(checker.program, block, &arg.value) {
-            checker.diagnostics.push(Diagnostic::new(Code::NotConstant, "a model argument must be constant", arg.value.span, "not constant"));
+            checker.diagnostics.push(Diagnostic::new(
+                Code::NotConstant,
+                "a model argument must be constant",
+                arg.value.span,
+                "not constant",
+            ));
         }
     }
     // The model's own inputs have nothing outside to drive them but arguments and defaults.
@@ -180,9 +266,17 @@ fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm>
         let given = instance.args.iter().any(|arg| arg.target == Some(id));
         if !given && local.value.is_none() {
             checker.diagnostics.push(
-                Diagnostic::new(Code::UndrivenInput, format!("input `{}` of the model is not driven", local.name.name), instance.span, format!("`{}` needs a value", local.name.name))
-                    .with_label(local.name.span, "declared here without a default")
-                    .with_help(format!("give it in the instantiation: `{}({} = …)`", block.name.name, local.name.name)),
+                Diagnostic::new(
+                    Code::UndrivenInput,
+                    format!("input `{}` of the model is not driven", local.name.name),
+                    instance.span,
+                    format!("`{}` needs a value", local.name.name),
+                )
+                .with_label(local.name.span, "declared here without a default")
+                .with_help(format!(
+                    "give it in the instantiation: `{}({} = …)`",
+                    block.name.name, local.name.name
+                )),
             );
         }
     }
@@ -190,10 +284,23 @@ fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm>
 }
 
 fn unknown_setting(checker: &mut BlockChecker, key: &Ident, allowed: &[&str], kind: StudyKind) {
-    let mut diagnostic = Diagnostic::new(Code::UnknownSetting, format!("unknown setting `{}`", key.name), key.span, "not a setting");
+    let mut diagnostic = Diagnostic::new(
+        Code::UnknownSetting,
+        format!("unknown setting `{}`", key.name),
+        key.span,
+        "not a setting",
+    );
     diagnostic = match closest(&key.name, allowed.iter().copied()) {
         Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
-        None => diagnostic.with_help(format!("a {} takes: {}", if kind == StudyKind::Sim { "sim" } else { "dispersion" }, allowed.join(", "))),
+        None => diagnostic.with_help(format!(
+            "a {} takes: {}",
+            if kind == StudyKind::Sim {
+                "sim"
+            } else {
+                "dispersion"
+            },
+            allowed.join(", ")
+        )),
     };
     checker.diagnostics.push(diagnostic);
 }
@@ -206,21 +313,45 @@ fn setting(checker: &mut BlockChecker, kind: StudyKind, key: &Ident, value: &Exp
         (_, "seed" | "runs") => {
             let number = checker.const_value(value).and_then(|value| value.scalar());
             match number {
-                Some(n) if n.fract() == 0.0 && n >= 0.0 && n <= 9.007_199_254_740_992e15 && (key.name == "seed" || n >= 1.0) => {}
+                Some(n)
+                    if n.fract() == 0.0
+                        && (0.0..=9.007_199_254_740_992e15).contains(&n)
+                        && (key.name == "seed" || n >= 1.0) => {}
                 _ => checker.diagnostics.push(
-                    Diagnostic::new(Code::InvalidArgument, format!("`{}` must be a constant whole number", key.name), value.span, "not a whole number")
-                        .with_help(if key.name == "runs" { "e.g. `runs = 1000`" } else { "e.g. `seed = 42`" }),
+                    Diagnostic::new(
+                        Code::InvalidArgument,
+                        format!("`{}` must be a constant whole number", key.name),
+                        value.span,
+                        "not a whole number",
+                    )
+                    .with_help(if key.name == "runs" {
+                        "e.g. `runs = 1000`"
+                    } else {
+                        "e.g. `seed = 42`"
+                    }),
                 ),
             }
         }
         (StudyKind::Dispersion, "sim") => {
             let is_sim = match value.kind {
-                ExprKind::Study(id) => checker.program.studies.get(id.index()).is_some_and(|study| study.kind == StudyKind::Sim),
+                ExprKind::Study(id) => checker
+                    .program
+                    .studies
+                    .get(id.index())
+                    .is_some_and(|study| study.kind == StudyKind::Sim),
                 ExprKind::Error => return,
                 _ => false,
             };
             if !is_sim {
-                checker.diagnostics.push(Diagnostic::new(Code::UnknownSim, "`sim` must name a sim", value.span, "not a sim").with_help("write `sim = name` with a `sim name { … }` in scope"));
+                checker.diagnostics.push(
+                    Diagnostic::new(
+                        Code::UnknownSim,
+                        "`sim` must name a sim",
+                        value.span,
+                        "not a sim",
+                    )
+                    .with_help("write `sim = name` with a `sim name { … }` in scope"),
+                );
             }
         }
         _ => {}
@@ -228,54 +359,121 @@ fn setting(checker: &mut BlockChecker, kind: StudyKind, key: &Ident, value: &Exp
 }
 
 fn time_value(checker: &mut BlockChecker, value: &Expr, what: &str) {
-    let Some(ty) = checker.infer(value) else { return };
+    let Some(ty) = checker.infer(value) else {
+        return;
+    };
     let seconds = Ty::scalar(UnitTerm::known(Dimension::TIME));
     checker.expect_ty(&ty, value.span, &seconds, None, what);
     if checker.const_value(value).is_none() {
-        checker.diagnostics.push(Diagnostic::new(Code::NotConstant, format!("{what} must be a constant time"), value.span, "not constant"));
+        checker.diagnostics.push(Diagnostic::new(
+            Code::NotConstant,
+            format!("{what} must be a constant time"),
+            value.span,
+            "not constant",
+        ));
     }
 }
 
 fn solver(checker: &mut BlockChecker, value: &Expr) {
     let ExprKind::Apply { name, args } = &value.kind else {
         if !matches!(value.kind, ExprKind::Error) {
-            checker.diagnostics.push(Diagnostic::new(Code::UnknownSolver, "a solver is a call such as `rk4(dt = 1 ms)`", value.span, "not a solver"));
+            checker.diagnostics.push(Diagnostic::new(
+                Code::UnknownSolver,
+                "a solver is a call such as `rk4(dt = 1 ms)`",
+                value.span,
+                "not a solver",
+            ));
         }
         return;
     };
     let Some((_, params)) = SOLVERS.iter().find(|(solver, _)| *solver == name.name) else {
-        let mut diagnostic = Diagnostic::new(Code::UnknownSolver, format!("unknown solver `{}`", name.name), name.span, "not a solver");
+        let mut diagnostic = Diagnostic::new(
+            Code::UnknownSolver,
+            format!("unknown solver `{}`", name.name),
+            name.span,
+            "not a solver",
+        );
         diagnostic = match closest(&name.name, SOLVERS.iter().map(|(solver, _)| *solver)) {
             Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
-            None => diagnostic.with_help("solvers: euler(dt), heun(dt), rk4(dt), dopri5(rtol, atol), radau(rtol, atol)"),
+            None => diagnostic.with_help(
+                "solvers: euler(dt), heun(dt), rk4(dt), dopri5(rtol, atol), radau(rtol, atol)",
+            ),
         };
         checker.diagnostics.push(diagnostic);
         return;
     };
     let fixed_step = params.contains(&"dt");
-    if fixed_step && !args.iter().any(|(arg, _)| arg.as_ref().is_some_and(|arg| arg.name == "dt")) {
-        checker.diagnostics.push(Diagnostic::new(Code::MissingSetting, format!("`{}` needs a step", name.name), value.span, "no `dt`").with_help(format!("write `{}(dt = 1 ms)`", name.name)));
+    if fixed_step
+        && !args
+            .iter()
+            .any(|(arg, _)| arg.as_ref().is_some_and(|arg| arg.name == "dt"))
+    {
+        checker.diagnostics.push(
+            Diagnostic::new(
+                Code::MissingSetting,
+                format!("`{}` needs a step", name.name),
+                value.span,
+                "no `dt`",
+            )
+            .with_help(format!("write `{}(dt = 1 ms)`", name.name)),
+        );
     }
     for (arg_name, arg_value) in args {
         let Some(arg_name) = arg_name else {
-            checker.diagnostics.push(Diagnostic::new(Code::InvalidArgument, "solver arguments must be named", arg_value.span, "unnamed").with_help(format!("`{}` takes: {}", name.name, params.join(", "))));
+            checker.diagnostics.push(
+                Diagnostic::new(
+                    Code::InvalidArgument,
+                    "solver arguments must be named",
+                    arg_value.span,
+                    "unnamed",
+                )
+                .with_help(format!("`{}` takes: {}", name.name, params.join(", "))),
+            );
             continue;
         };
         if !params.contains(&arg_name.name.as_str()) {
-            let mut diagnostic = Diagnostic::new(Code::InvalidArgument, format!("`{}` takes no `{}`", name.name, arg_name.name), arg_name.span, "unknown argument");
+            let mut diagnostic = Diagnostic::new(
+                Code::InvalidArgument,
+                format!("`{}` takes no `{}`", name.name, arg_name.name),
+                arg_name.span,
+                "unknown argument",
+            );
             diagnostic = diagnostic.with_help(format!("it takes: {}", params.join(", ")));
             checker.diagnostics.push(diagnostic);
             continue;
         }
         let is_time = matches!(arg_name.name.as_str(), "dt" | "dt_max" | "dt0");
-        let expected = if is_time { Ty::scalar(UnitTerm::known(Dimension::TIME)) } else { Ty::number() };
+        let expected = if is_time {
+            Ty::scalar(UnitTerm::known(Dimension::TIME))
+        } else {
+            Ty::number()
+        };
         if let Some(found) = checker.infer(arg_value) {
-            checker.expect_ty(&found, arg_value.span, &expected, None, &format!("`{}`", arg_name.name));
+            checker.expect_ty(
+                &found,
+                arg_value.span,
+                &expected,
+                None,
+                &format!("`{}`", arg_name.name),
+            );
         }
-        match checker.const_value(arg_value).and_then(|value| value.scalar()) {
+        match checker
+            .const_value(arg_value)
+            .and_then(|value| value.scalar())
+        {
             Some(value) if value > 0.0 && value.is_finite() => {}
-            Some(_) => checker.diagnostics.push(Diagnostic::new(Code::InvalidArgument, format!("`{}` must be positive", arg_name.name), arg_value.span, "not positive")),
-            None => checker.diagnostics.push(Diagnostic::new(Code::NotConstant, format!("`{}` must be constant", arg_name.name), arg_value.span, "not constant")),
+            Some(_) => checker.diagnostics.push(Diagnostic::new(
+                Code::InvalidArgument,
+                format!("`{}` must be positive", arg_name.name),
+                arg_value.span,
+                "not positive",
+            )),
+            None => checker.diagnostics.push(Diagnostic::new(
+                Code::NotConstant,
+                format!("`{}` must be constant", arg_name.name),
+                arg_value.span,
+                "not constant",
+            )),
         }
     }
 }
@@ -283,50 +481,89 @@ fn solver(checker: &mut BlockChecker, value: &Expr) {
 fn log_entry(checker: &mut BlockChecker, entry: &LogEntry) {
     if !matches!(entry.path.kind, ExprKind::Path(_) | ExprKind::Error) {
         checker.diagnostics.push(
-            Diagnostic::new(Code::InvalidPath, "only signals of the model can be logged", entry.path.span, "not a signal path")
-                .with_help("write a path from the model: `model.pos`, `model.body.vel`"),
+            Diagnostic::new(
+                Code::InvalidPath,
+                "only signals of the model can be logged",
+                entry.path.span,
+                "not a signal path",
+            )
+            .with_help("write a path from the model: `model.pos`, `model.body.vel`"),
         );
         return;
     }
-    let Some(ty) = checker.infer(&entry.path) else { return };
+    let Some(ty) = checker.infer(&entry.path) else {
+        return;
+    };
     if let Some(unit) = &entry.unit {
         let mut sink = Vec::new();
         let Some(read) = read_unit(unit, &[], &mut sink) else {
             checker.diagnostics.extend(sink);
             return;
         };
-        checker.expect_unit(&read.unit, unit.span, &ty.unit, Some(entry.path.span), "the column unit");
+        checker.expect_unit(
+            &read.unit,
+            unit.span,
+            &ty.unit,
+            Some(entry.path.span),
+            "the column unit",
+        );
     }
 }
 
 fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
     let ExprKind::Path(path) = &target.kind else {
         if !matches!(target.kind, ExprKind::Error) {
-            checker.diagnostics.push(Diagnostic::new(Code::InvalidPath, "`vary` perturbs a param of the model", target.span, "not a param path"));
+            checker.diagnostics.push(Diagnostic::new(
+                Code::InvalidPath,
+                "`vary` perturbs a param of the model",
+                target.span,
+                "not a param path",
+            ));
         }
         return;
     };
-    let is_param = path.signal.is_some_and(|(block, local)| checker.program.block(block).local(local).kind == LocalKind::Param) && path.components.is_empty();
+    let is_param = path.signal.is_some_and(|(block, local)| {
+        checker.program.block(block).local(local).kind == LocalKind::Param
+    }) && path.components.is_empty();
     if !is_param {
         checker.diagnostics.push(
-            Diagnostic::new(Code::InvalidPath, format!("`{}` is not a param", path.text), target.span, "not a param")
-                .with_help("only params can be perturbed; make the value a `param` of its block"),
+            Diagnostic::new(
+                Code::InvalidPath,
+                format!("`{}` is not a param", path.text),
+                target.span,
+                "not a param",
+            )
+            .with_help("only params can be perturbed; make the value a `param` of its block"),
         );
         return;
     }
-    let Some(ty) = checker.infer(target) else { return };
+    let Some(ty) = checker.infer(target) else {
+        return;
+    };
     let ExprKind::Apply { name, args } = &dist.kind else {
-        checker.diagnostics.push(Diagnostic::new(Code::UnknownDistribution, "a perturbation is `normal(…)`, `uniform(…)` or `list(…)`", dist.span, "not a distribution"));
+        checker.diagnostics.push(Diagnostic::new(
+            Code::UnknownDistribution,
+            "a perturbation is `normal(…)`, `uniform(…)` or `list(…)`",
+            dist.span,
+            "not a distribution",
+        ));
         return;
     };
     let expected = match name.name.as_str() {
         "normal" | "uniform" => 2,
         "list" => 1,
         other => {
-            let mut diagnostic = Diagnostic::new(Code::UnknownDistribution, format!("unknown distribution `{other}`"), name.span, "not a distribution");
+            let mut diagnostic = Diagnostic::new(
+                Code::UnknownDistribution,
+                format!("unknown distribution `{other}`"),
+                name.span,
+                "not a distribution",
+            );
             diagnostic = match closest(other, ["normal", "uniform", "list"]) {
                 Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
-                None => diagnostic.with_help("distributions: normal(mean, sd), uniform(low, high), list([v1, v2, …])"),
+                None => diagnostic.with_help(
+                    "distributions: normal(mean, sd), uniform(low, high), list([v1, v2, …])",
+                ),
             };
             checker.diagnostics.push(diagnostic);
             return;
@@ -334,16 +571,26 @@ fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
     };
     if args.len() != expected {
         checker.diagnostics.push(
-            Diagnostic::new(Code::ArgumentCount, format!("`{}` takes {expected} argument(s)", name.name), dist.span, "wrong number of arguments")
-                .with_help("normal(mean, sd), uniform(low, high), list([v1, v2, …])"),
+            Diagnostic::new(
+                Code::ArgumentCount,
+                format!("`{}` takes {expected} argument(s)", name.name),
+                dist.span,
+                "wrong number of arguments",
+            )
+            .with_help("normal(mean, sd), uniform(low, high), list([v1, v2, …])"),
         );
         return;
     }
     for (_, value) in args {
-        let Some(found) = checker.infer(value) else { continue };
+        let Some(found) = checker.infer(value) else {
+            continue;
+        };
         let want = if name.name == "list" {
             match ty.shape {
-                Shape::Scalar => Ty { shape: found.shape, unit: ty.unit.clone() },
+                Shape::Scalar => Ty {
+                    shape: found.shape,
+                    unit: ty.unit.clone(),
+                },
                 _ => ty.clone(),
             }
         } else {
@@ -351,12 +598,31 @@ fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
         };
         if name.name == "list" && !matches!(found.shape, Shape::Vector(_)) {
             let names = checker.namer();
-            checker.diagnostics.push(Diagnostic::new(Code::TypeMismatch, format!("`list` takes a vector of values, found {}", show_ty(&found, &names)), value.span, "not a vector"));
+            checker.diagnostics.push(Diagnostic::new(
+                Code::TypeMismatch,
+                format!(
+                    "`list` takes a vector of values, found {}",
+                    show_ty(&found, &names)
+                ),
+                value.span,
+                "not a vector",
+            ));
             continue;
         }
-        checker.expect_ty(&found, value.span, &want, Some(target.span), &format!("`{}`", name.name));
+        checker.expect_ty(
+            &found,
+            value.span,
+            &want,
+            Some(target.span),
+            &format!("`{}`", name.name),
+        );
         if checker.const_value(value).is_none() {
-            checker.diagnostics.push(Diagnostic::new(Code::NotConstant, "distribution arguments must be constant", value.span, "not constant"));
+            checker.diagnostics.push(Diagnostic::new(
+                Code::NotConstant,
+                "distribution arguments must be constant",
+                value.span,
+                "not constant",
+            ));
         }
     }
 }
@@ -366,7 +632,12 @@ pub fn infer_study_expr(checker: &mut BlockChecker, expr: &Expr) -> Option<Ty> {
     match &expr.kind {
         ExprKind::Path(path) => path_type(checker, path, expr.span),
         ExprKind::Study(_) | ExprKind::Model(_) | ExprKind::Apply { .. } => {
-            checker.diagnostics.push(Diagnostic::new(Code::TypeMismatch, "not a value", expr.span, "not allowed here"));
+            checker.diagnostics.push(Diagnostic::new(
+                Code::TypeMismatch,
+                "not a value",
+                expr.span,
+                "not allowed here",
+            ));
             None
         }
         _ => None,
@@ -379,19 +650,40 @@ fn path_type(checker: &mut BlockChecker, path: &SignalPath, span: Span) -> Optio
     for step in &path.instances {
         let parent_types = scope.block_types.get(step.parent.index())?;
         let child_units = parent_types.instance_units.get(step.instance.index())?;
-        units = child_units.iter().map(|unit| substitute_terms(unit, &units)).collect::<Option<Vec<_>>>()?;
+        units = child_units
+            .iter()
+            .map(|unit| substitute_terms(unit, &units))
+            .collect::<Option<Vec<_>>>()?;
         if let Some(index) = &step.index {
             let value = checker.const_value(index).and_then(|value| value.scalar());
             if value.is_none_or(|value| value.fract() != 0.0 || value < 1.0) {
-                checker.diagnostics.push(Diagnostic::new(Code::IndexOutOfRange, "an instance index must be a constant whole number from 1", index.span, "not a valid index"));
+                checker.diagnostics.push(Diagnostic::new(
+                    Code::IndexOutOfRange,
+                    "an instance index must be a constant whole number from 1",
+                    index.span,
+                    "not a valid index",
+                ));
             }
         }
     }
     let Some((block, local)) = path.signal else {
-        checker.diagnostics.push(Diagnostic::new(Code::InvalidPath, format!("`{}` is an instance, not a signal", path.text), span, "not a signal").with_help("name one of its ports"));
+        checker.diagnostics.push(
+            Diagnostic::new(
+                Code::InvalidPath,
+                format!("`{}` is an instance, not a signal", path.text),
+                span,
+                "not a signal",
+            )
+            .with_help("name one of its ports"),
+        );
         return None;
     };
-    let ty = scope.block_types.get(block.index())?.locals.get(local.index())?.clone()?;
+    let ty = scope
+        .block_types
+        .get(block.index())?
+        .locals
+        .get(local.index())?
+        .clone()?;
     let unit = substitute_terms(&ty.unit, &units)?;
     let mut ty = ty.with_unit(unit);
     for component in &path.components {

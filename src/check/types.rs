@@ -1,7 +1,7 @@
 //! Types with shapes and units, and the reading of written types and units.
 
-use crate::base::{Code, Diagnostic, Span};
 use crate::base::suggest::closest;
+use crate::base::{Code, Diagnostic, Span};
 use crate::syntax::ast::{self, Ident};
 use crate::units::{self, Dimension, Rational, UnitTerm, UnitVar};
 
@@ -27,7 +27,7 @@ pub enum Shape {
 
 impl Shape {
     /// Number of scalar slots.
-    pub fn len(self) -> usize {
+    pub fn slot_count(self) -> usize {
         match self {
             Shape::Scalar | Shape::Bool | Shape::Str => 1,
             Shape::Vector(n) => n as usize,
@@ -67,7 +67,10 @@ pub struct Ty {
 impl Ty {
     /// A scalar of a unit.
     pub fn scalar(unit: UnitTerm) -> Ty {
-        Ty { shape: Shape::Scalar, unit }
+        Ty {
+            shape: Shape::Scalar,
+            unit,
+        }
     }
 
     /// A dimensionless scalar.
@@ -77,12 +80,18 @@ impl Ty {
 
     /// `bool`
     pub fn bool() -> Ty {
-        Ty { shape: Shape::Bool, unit: UnitTerm::ONE }
+        Ty {
+            shape: Shape::Bool,
+            unit: UnitTerm::ONE,
+        }
     }
 
     /// The same shape with another unit.
     pub fn with_unit(&self, unit: UnitTerm) -> Ty {
-        Ty { shape: self.shape, unit }
+        Ty {
+            shape: self.shape,
+            unit,
+        }
     }
 }
 
@@ -118,21 +127,39 @@ pub struct ReadUnit {
 
 /// Read a unit expression. `unit_params` are the names of the enclosing block's unit
 /// parameters; parameter `i` is `UnitVar(i)`. Errors are pushed; `None` means unusable.
-pub fn read_unit(unit: &ast::UnitExpr, unit_params: &[Ident], diagnostics: &mut Vec<Diagnostic>) -> Option<ReadUnit> {
+pub fn read_unit(
+    unit: &ast::UnitExpr,
+    unit_params: &[Ident],
+    diagnostics: &mut Vec<Diagnostic>,
+) -> Option<ReadUnit> {
     let mut term = UnitTerm::ONE;
     let mut scale = 1.0f64;
     let mut ok = true;
     for factor in &unit.factors {
         let Some(exponent) = Rational::new(factor.exp_num, factor.exp_den) else {
-            diagnostics.push(Diagnostic::new(Code::UnitOverflow, "unit exponent out of range", factor.name.span, "here"));
+            diagnostics.push(Diagnostic::new(
+                Code::UnitOverflow,
+                "unit exponent out of range",
+                factor.name.span,
+                "here",
+            ));
             ok = false;
             continue;
         };
-        let base = if let Some(index) = unit_params.iter().position(|param| param.name == factor.name.name) {
-            ReadUnit { unit: UnitTerm::var(UnitVar(index as u32)), scale: 1.0 }
+        let base = if let Some(index) = unit_params
+            .iter()
+            .position(|param| param.name == factor.name.name)
+        {
+            ReadUnit {
+                unit: UnitTerm::var(UnitVar(index as u32)),
+                scale: 1.0,
+            }
         } else {
             match units::lookup(&factor.name.name) {
-                Ok(info) => ReadUnit { unit: UnitTerm::known(info.dimension), scale: info.scale },
+                Ok(info) => ReadUnit {
+                    unit: UnitTerm::known(info.dimension),
+                    scale: info.scale,
+                },
                 Err(error) => {
                     diagnostics.push(unknown_unit(&factor.name, &error, unit_params));
                     ok = false;
@@ -140,27 +167,51 @@ pub fn read_unit(unit: &ast::UnitExpr, unit_params: &[Ident], diagnostics: &mut 
                 }
             }
         };
-        let powered = base.unit.checked_pow(exponent).and_then(|powered| term.checked_mul(&powered));
+        let powered = base
+            .unit
+            .checked_pow(exponent)
+            .and_then(|powered| term.checked_mul(&powered));
         match powered {
             Some(product) => term = product,
             None => {
-                diagnostics.push(Diagnostic::new(Code::UnitOverflow, "unit exponent out of range", factor.name.span, "here"));
+                diagnostics.push(Diagnostic::new(
+                    Code::UnitOverflow,
+                    "unit exponent out of range",
+                    factor.name.span,
+                    "here",
+                ));
                 ok = false;
             }
         }
         scale *= base.scale.powf(exponent.to_f64());
     }
     if !scale.is_finite() || scale == 0.0 {
-        diagnostics.push(Diagnostic::new(Code::UnitOverflow, "unit scale out of range", unit.span, "this unit's factor to SI is not a finite number"));
+        diagnostics.push(Diagnostic::new(
+            Code::UnitOverflow,
+            "unit scale out of range",
+            unit.span,
+            "this unit's factor to SI is not a finite number",
+        ));
         ok = false;
     }
     ok.then_some(ReadUnit { unit: term, scale })
 }
 
 fn unknown_unit(name: &Ident, error: &units::UnitLookupError, unit_params: &[Ident]) -> Diagnostic {
-    let mut diagnostic = Diagnostic::new(Code::UnknownUnit, format!("unknown unit `{}`", name.name), name.span, "not a unit");
-    let params: Vec<&str> = unit_params.iter().map(|param| param.name.as_str()).collect();
-    let suggestion = error.suggestion.clone().or_else(|| closest(&name.name, params.iter().copied()).map(str::to_string));
+    let mut diagnostic = Diagnostic::new(
+        Code::UnknownUnit,
+        format!("unknown unit `{}`", name.name),
+        name.span,
+        "not a unit",
+    );
+    let params: Vec<&str> = unit_params
+        .iter()
+        .map(|param| param.name.as_str())
+        .collect();
+    let suggestion = error
+        .suggestion
+        .clone()
+        .or_else(|| closest(&name.name, params.iter().copied()).map(str::to_string));
     let reason = error.to_string();
     diagnostic = diagnostic.with_note(reason);
     diagnostic = match suggestion {
@@ -171,23 +222,41 @@ fn unknown_unit(name: &Ident, error: &units::UnitLookupError, unit_params: &[Ide
 }
 
 /// Read a written type.
-pub fn read_type(ty: &ast::TypeExpr, unit_params: &[Ident], diagnostics: &mut Vec<Diagnostic>) -> Option<Ty> {
+pub fn read_type(
+    ty: &ast::TypeExpr,
+    unit_params: &[Ident],
+    diagnostics: &mut Vec<Diagnostic>,
+) -> Option<Ty> {
     match ty {
         ast::TypeExpr::Unit(unit) => {
-            if let [factor] = unit.factors.as_slice() {
-                if factor.exp_num == 1 && factor.exp_den == 1 && !unit_params.iter().any(|p| p.name == factor.name.name) {
-                    match factor.name.name.as_str() {
-                        "bool" => return Some(Ty::bool()),
-                        "quat" => return Some(Ty { shape: Shape::Quat, unit: UnitTerm::ONE }),
-                        name if shape_of_name(name).is_some() => {
-                            diagnostics.push(
-                                Diagnostic::new(Code::UnknownType, format!("`{name}` needs an element unit"), factor.name.span, "no unit given")
-                                    .with_help(format!("write `{name}<m>` (or `{name}<1>` for dimensionless elements)")),
-                            );
-                            return None;
-                        }
-                        _ => {}
+            if let [factor] = unit.factors.as_slice()
+                && factor.exp_num == 1
+                && factor.exp_den == 1
+                && !unit_params.iter().any(|p| p.name == factor.name.name)
+            {
+                match factor.name.name.as_str() {
+                    "bool" => return Some(Ty::bool()),
+                    "quat" => {
+                        return Some(Ty {
+                            shape: Shape::Quat,
+                            unit: UnitTerm::ONE,
+                        });
                     }
+                    name if shape_of_name(name).is_some() => {
+                        diagnostics.push(
+                            Diagnostic::new(
+                                Code::UnknownType,
+                                format!("`{name}` needs an element unit"),
+                                factor.name.span,
+                                "no unit given",
+                            )
+                            .with_help(format!(
+                                "write `{name}<m>` (or `{name}<1>` for dimensionless elements)"
+                            )),
+                        );
+                        return None;
+                    }
+                    _ => {}
                 }
             }
             read_unit(unit, unit_params, diagnostics).map(|read| Ty::scalar(read.unit))
@@ -197,15 +266,24 @@ pub fn read_type(ty: &ast::TypeExpr, unit_params: &[Ident], diagnostics: &mut Ve
                 Some(Ok(shape)) => shape,
                 Some(Err(elements)) => {
                     diagnostics.push(
-                        Diagnostic::new(Code::ShapeTooLarge, format!("`{}` has {elements} elements", name.name), name.span, "too large")
-                            .with_help(format!("vectors and matrices hold at most {MAX_ELEMENTS} elements")),
+                        Diagnostic::new(
+                            Code::ShapeTooLarge,
+                            format!("`{}` has {elements} elements", name.name),
+                            name.span,
+                            "too large",
+                        )
+                        .with_help(format!(
+                            "vectors and matrices hold at most {MAX_ELEMENTS} elements"
+                        )),
                     );
                     return None;
                 }
                 None => {
                     let mut diagnostic = Diagnostic::new(Code::UnknownType, format!("unknown type `{}`", name.name), name.span, "not a type")
                         .with_help("types are units (`m/s`), `vecN<unit>`, `matRxC<unit>`, `matN<unit>`, `quat` and `bool`");
-                    if let Some(close) = closest(&name.name, ["vec3", "mat3", "mat3x3", "quat", "bool"]) {
+                    if let Some(close) =
+                        closest(&name.name, ["vec3", "mat3", "mat3x3", "quat", "bool"])
+                    {
                         diagnostic = diagnostic.with_help(format!("did you mean `{close}<…>`?"));
                     }
                     diagnostics.push(diagnostic);
@@ -213,7 +291,10 @@ pub fn read_type(ty: &ast::TypeExpr, unit_params: &[Ident], diagnostics: &mut Ve
                 }
             };
             let read = read_unit(unit, unit_params, diagnostics)?;
-            Some(Ty { shape, unit: read.unit })
+            Some(Ty {
+                shape,
+                unit: read.unit,
+            })
         }
     }
 }
@@ -223,11 +304,21 @@ pub fn read_type(ty: &ast::TypeExpr, unit_params: &[Ident], diagnostics: &mut Ve
 fn shape_of_name(name: &str) -> Option<Result<Shape, u64>> {
     let parse = |digits: &str| -> Option<u64> {
         if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) || digits.len() > 18 {
-            return if digits.len() > 18 && digits.bytes().all(|b| b.is_ascii_digit()) { Some(u64::MAX) } else { None };
+            return if digits.len() > 18 && digits.bytes().all(|b| b.is_ascii_digit()) {
+                Some(u64::MAX)
+            } else {
+                None
+            };
         }
         digits.parse().ok()
     };
-    let checked = |elements: u64, shape: Shape| if elements == 0 || elements > MAX_ELEMENTS { Err(elements) } else { Ok(shape) };
+    let checked = |elements: u64, shape: Shape| {
+        if elements == 0 || elements > MAX_ELEMENTS {
+            Err(elements)
+        } else {
+            Ok(shape)
+        }
+    };
     if let Some(rest) = name.strip_prefix("vec") {
         let n = parse(rest)?;
         return Some(checked(n, Shape::Vector(n.min(u32::MAX as u64) as u32)));
@@ -241,7 +332,13 @@ fn shape_of_name(name: &str) -> Option<Result<Shape, u64>> {
             }
         };
         let elements = rows.saturating_mul(cols);
-        return Some(checked(elements, Shape::Matrix(rows.min(u32::MAX as u64) as u32, cols.min(u32::MAX as u64) as u32)));
+        return Some(checked(
+            elements,
+            Shape::Matrix(
+                rows.min(u32::MAX as u64) as u32,
+                cols.min(u32::MAX as u64) as u32,
+            ),
+        ));
     }
     None
 }

@@ -67,7 +67,11 @@ pub fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(error) => {
             let _ = error.print();
-            return if error.use_stderr() { ExitCode::from(2) } else { ExitCode::SUCCESS };
+            return if error.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
         }
     };
     match cli.command {
@@ -100,19 +104,38 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
             println!("{json}");
         }
     }
-    if analysis.has_errors() { ExitCode::from(1) } else { ExitCode::SUCCESS }
+    if analysis.has_errors() {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
 }
 
 /// "2 errors, 1 warning"
 pub fn summary(errors: usize, warnings: usize) -> String {
-    let plural = |count: usize, word: &str| if count == 1 { format!("{count} {word}") } else { format!("{count} {word}s") };
-    format!("{}, {}", plural(errors, "error"), plural(warnings, "warning"))
+    let plural = |count: usize, word: &str| {
+        if count == 1 {
+            format!("{count} {word}")
+        } else {
+            format!("{count} {word}s")
+        }
+    };
+    format!(
+        "{}, {}",
+        plural(errors, "error"),
+        plural(warnings, "warning")
+    )
 }
 
 fn explain(code: &str) -> ExitCode {
     match Code::parse(code) {
         Some(code) => {
-            println!("{}: {}\n\n{}", code.as_str(), code.title(), code.explanation());
+            println!(
+                "{}: {}\n\n{}",
+                code.as_str(),
+                code.title(),
+                code.explanation()
+            );
             ExitCode::SUCCESS
         }
         None => {

@@ -30,13 +30,19 @@ impl std::error::Error for Report {}
 
 impl miette::Diagnostic for Report {
     fn code<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
-        if self.code.is_empty() { None } else { Some(Box::new(&self.code)) }
+        if self.code.is_empty() {
+            None
+        } else {
+            Some(Box::new(&self.code))
+        }
     }
     fn severity(&self) -> Option<miette::Severity> {
         Some(self.severity)
     }
     fn help<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
-        self.help.as_ref().map(|help| Box::new(help) as Box<dyn fmt::Display>)
+        self.help
+            .as_ref()
+            .map(|help| Box::new(help) as Box<dyn fmt::Display>)
     }
     fn source_code(&self) -> Option<&dyn miette::SourceCode> {
         Some(&self.source)
@@ -48,7 +54,11 @@ impl miette::Diagnostic for Report {
         if self.related.is_empty() {
             return None;
         }
-        Some(Box::new(self.related.iter().map(|report| report as &dyn miette::Diagnostic)))
+        Some(Box::new(
+            self.related
+                .iter()
+                .map(|report| report as &dyn miette::Diagnostic),
+        ))
     }
 }
 
@@ -60,7 +70,10 @@ fn named_source(sources: &SourceMap, file: FileId) -> NamedSource<String> {
 }
 
 fn source_span(sources: &SourceMap, span: Span) -> SourceSpan {
-    let length = sources.get(span.file).map(|file| file.text.len()).unwrap_or(0);
+    let length = sources
+        .get(span.file)
+        .map(|file| file.text.len())
+        .unwrap_or(0);
     let start = (span.start as usize).min(length);
     let end = (span.end as usize).clamp(start, length);
     SourceSpan::new(start.into(), end - start)
@@ -71,10 +84,18 @@ fn to_report(sources: &SourceMap, diagnostic: &Diagnostic) -> Report {
     let mut labels = Vec::new();
     let mut related = Vec::new();
     for label in &diagnostic.labels {
-        let text = if label.message.is_empty() { None } else { Some(label.message.clone()) };
+        let text = if label.message.is_empty() {
+            None
+        } else {
+            Some(label.message.clone())
+        };
         if label.span.file == file {
             let span = source_span(sources, label.span);
-            labels.push(if label.primary { LabeledSpan::new_primary_with_span(text, span) } else { LabeledSpan::new_with_span(text, span) });
+            labels.push(if label.primary {
+                LabeledSpan::new_primary_with_span(text, span)
+            } else {
+                LabeledSpan::new_with_span(text, span)
+            });
         } else {
             let span = source_span(sources, label.span);
             related.push(Report {
@@ -88,7 +109,11 @@ fn to_report(sources: &SourceMap, diagnostic: &Diagnostic) -> Report {
             });
         }
     }
-    let mut help_lines: Vec<String> = diagnostic.notes.iter().map(|note| format!("note: {note}")).collect();
+    let mut help_lines: Vec<String> = diagnostic
+        .notes
+        .iter()
+        .map(|note| format!("note: {note}"))
+        .collect();
     if let Some(help) = &diagnostic.help {
         help_lines.push(help.clone());
     }
@@ -101,19 +126,29 @@ fn to_report(sources: &SourceMap, diagnostic: &Diagnostic) -> Report {
         },
         source: named_source(sources, file),
         labels,
-        help: if help_lines.is_empty() { None } else { Some(help_lines.join("\n")) },
+        help: if help_lines.is_empty() {
+            None
+        } else {
+            Some(help_lines.join("\n"))
+        },
         related,
     }
 }
 
 /// Render diagnostics for a terminal without colour, at a fixed width.
 pub fn render_human(sources: &SourceMap, diagnostics: &[Diagnostic], width: usize) -> String {
-    let handler = GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor()).with_width(width).with_links(false);
+    let handler = GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
+        .with_width(width)
+        .with_links(false);
     let mut out = String::new();
     for diagnostic in diagnostics {
         let report = to_report(sources, diagnostic);
         if handler.render_report(&mut out, &report).is_err() {
-            out.push_str(&format!("{}: {}\n", diagnostic.code.as_str(), diagnostic.message));
+            out.push_str(&format!(
+                "{}: {}\n",
+                diagnostic.code.as_str(),
+                diagnostic.message
+            ));
         }
     }
     out
@@ -151,8 +186,20 @@ struct JsonDiagnostic {
 
 fn json_label(sources: &SourceMap, span: Span) -> (String, JsonRange) {
     match sources.get(span.file) {
-        Some(file) => (file.name.clone(), JsonRange { start: file.line_col(span.start), end: file.line_col(span.end) }),
-        None => (String::new(), JsonRange { start: LineCol { line: 0, column: 0 }, end: LineCol { line: 0, column: 0 } }),
+        Some(file) => (
+            file.name.clone(),
+            JsonRange {
+                start: file.line_col(span.start),
+                end: file.line_col(span.end),
+            },
+        ),
+        None => (
+            String::new(),
+            JsonRange {
+                start: LineCol { line: 0, column: 0 },
+                end: LineCol { line: 0, column: 0 },
+            },
+        ),
     }
 }
 
@@ -177,7 +224,14 @@ pub fn render_json(sources: &SourceMap, diagnostics: &[Diagnostic]) -> String {
                     .iter()
                     .map(|label| {
                         let (file, range) = json_label(sources, label.span);
-                        JsonLabel { file, byte_start: label.span.start, byte_end: label.span.end, range, message: label.message.clone(), primary: label.primary }
+                        JsonLabel {
+                            file,
+                            byte_start: label.span.start,
+                            byte_end: label.span.end,
+                            range,
+                            message: label.message.clone(),
+                            primary: label.primary,
+                        }
                     })
                     .collect(),
                 notes: diagnostic.notes.clone(),
@@ -185,5 +239,6 @@ pub fn render_json(sources: &SourceMap, diagnostics: &[Diagnostic]) -> String {
             }
         })
         .collect();
-    serde_json::to_string_pretty(&serde_json::json!({ "diagnostics": list })).unwrap_or_else(|_| "{\"diagnostics\": []}".to_string())
+    serde_json::to_string_pretty(&serde_json::json!({ "diagnostics": list }))
+        .unwrap_or_else(|_| "{\"diagnostics\": []}".to_string())
 }

@@ -21,6 +21,11 @@ macro_rules! builtins {
                 match self { $(Builtin::$variant => $doc,)* }
             }
 
+            /// True for the built-in values (`pi`, `time`), which are not called.
+            pub fn is_value(self) -> bool {
+                matches!(self, Builtin::Pi | Builtin::Time)
+            }
+
             /// Look a name up.
             pub fn from_name(name: &str) -> Option<Builtin> {
                 match name { $($name => Some(Builtin::$variant),)* _ => None }
@@ -31,6 +36,7 @@ macro_rules! builtins {
 
 builtins! {
     Pi = "pi", "The constant π (dimensionless).";
+    Time = "time", "The simulation time, in s (a signal, not a constant).";
     Sqrt = "sqrt", "Square root; halves the unit's exponents: sqrt(m^2) is m.";
     Cbrt = "cbrt", "Cube root; divides the unit's exponents by three.";
     Exp = "exp", "Exponential of a dimensionless value.";

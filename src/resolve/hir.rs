@@ -30,9 +30,21 @@ macro_rules! id_type {
 
 id_type!(BlockId, "block", "A block in [`Program::blocks`].");
 id_type!(ConstId, "const", "A constant in [`Program::consts`].");
-id_type!(StudyId, "study", "A sim or dispersion in [`Program::studies`].");
-id_type!(LocalId, "local", "A declared name of one block, in [`Block::locals`].");
-id_type!(InstanceId, "inst", "A child instance of one block, in [`Block::instances`].");
+id_type!(
+    StudyId,
+    "study",
+    "A sim or dispersion in [`Program::studies`]."
+);
+id_type!(
+    LocalId,
+    "local",
+    "A declared name of one block, in [`Block::locals`]."
+);
+id_type!(
+    InstanceId,
+    "inst",
+    "A child instance of one block, in [`Block::instances`]."
+);
 
 /// Everything that was loaded, resolved.
 #[derive(Clone, Debug, Default)]
@@ -66,7 +78,10 @@ pub struct FileScope {
 impl FileScope {
     /// Look a name up.
     pub fn get(&self, name: &str) -> Option<ItemRef> {
-        self.items.iter().find(|(item_name, _)| item_name == name).map(|(_, item)| *item)
+        self.items
+            .iter()
+            .find(|(item_name, _)| item_name == name)
+            .map(|(_, item)| *item)
     }
 }
 

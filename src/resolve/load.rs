@@ -67,7 +67,12 @@ struct Loader<'l> {
 
 /// Load the roots and everything they import.
 pub fn load(source_loader: &dyn SourceLoader, roots: &[RootSource]) -> Loaded {
-    let mut loader = Loader { source_loader, loaded: Loaded::default(), visits: Vec::new(), stack: Vec::new() };
+    let mut loader = Loader {
+        source_loader,
+        loaded: Loaded::default(),
+        visits: Vec::new(),
+        stack: Vec::new(),
+    };
     for root in roots {
         let id = match root {
             RootSource::Path(path) => {
@@ -75,11 +80,19 @@ pub fn load(source_loader: &dyn SourceLoader, roots: &[RootSource]) -> Loaded {
                 match loader.find_path(&path) {
                     Some(id) => Some(id),
                     None => match source_loader.read(&path) {
-                        Ok(bytes) => Some(loader.add_bytes(path.display().to_string(), SourceOrigin::Path(path.clone()), bytes)),
+                        Ok(bytes) => Some(loader.add_bytes(
+                            path.display().to_string(),
+                            SourceOrigin::Path(path.clone()),
+                            bytes,
+                        )),
                         Err(error) => {
                             // A root that cannot be read is a usage problem the CLI reports
                             // before analysis; here it becomes a diagnostic on an empty file.
-                            let id = loader.add_text(path.display().to_string(), SourceOrigin::Path(path.clone()), String::new());
+                            let id = loader.add_text(
+                                path.display().to_string(),
+                                SourceOrigin::Path(path.clone()),
+                                String::new(),
+                            );
                             loader.loaded.diagnostics.push(Diagnostic::new(
                                 Code::FileNotFound,
                                 format!("cannot read `{}`: {error}", path.display()),
@@ -91,7 +104,9 @@ pub fn load(source_loader: &dyn SourceLoader, roots: &[RootSource]) -> Loaded {
                     },
                 }
             }
-            RootSource::Text { name, text } => Some(loader.add_text(name.clone(), SourceOrigin::Memory, text.clone())),
+            RootSource::Text { name, text } => {
+                Some(loader.add_text(name.clone(), SourceOrigin::Memory, text.clone()))
+            }
         };
         if let Some(id) = id {
             loader.loaded.roots.push(id);
@@ -105,11 +120,19 @@ pub fn load(source_loader: &dyn SourceLoader, roots: &[RootSource]) -> Loaded {
 
 impl Loader<'_> {
     fn find_path(&self, path: &Path) -> Option<FileId> {
-        self.loaded.sources.iter().find(|(_, file)| file.origin == SourceOrigin::Path(path.to_path_buf())).map(|(id, _)| id)
+        self.loaded
+            .sources
+            .iter()
+            .find(|(_, file)| file.origin == SourceOrigin::Path(path.to_path_buf()))
+            .map(|(id, _)| id)
     }
 
     fn find_module(&self, name: &str) -> Option<FileId> {
-        self.loaded.sources.iter().find(|(_, file)| file.origin == SourceOrigin::Stdlib(name.to_string())).map(|(id, _)| id)
+        self.loaded
+            .sources
+            .iter()
+            .find(|(_, file)| file.origin == SourceOrigin::Stdlib(name.to_string()))
+            .map(|(id, _)| id)
     }
 
     fn add_bytes(&mut self, name: String, origin: SourceOrigin, bytes: Vec<u8>) -> FileId {
@@ -118,7 +141,10 @@ impl Loader<'_> {
             Ok(text) => (text, None),
             Err(error) => {
                 let at = error.utf8_error().valid_up_to();
-                (String::from_utf8_lossy(error.as_bytes()).into_owned(), Some(at))
+                (
+                    String::from_utf8_lossy(error.as_bytes()).into_owned(),
+                    Some(at),
+                )
             }
         };
         let text = if too_large { String::new() } else { text };
@@ -132,8 +158,13 @@ impl Loader<'_> {
             ));
         } else if let Some(at) = invalid_at {
             self.loaded.diagnostics.push(
-                Diagnostic::new(Code::InvalidUtf8, "file is not valid UTF-8", Span::new(id, at, at + 1), "first invalid byte here")
-                    .with_help("save the file as UTF-8; invalid bytes were read as U+FFFD"),
+                Diagnostic::new(
+                    Code::InvalidUtf8,
+                    "file is not valid UTF-8",
+                    Span::new(id, at, at + 1),
+                    "first invalid byte here",
+                )
+                .with_help("save the file as UTF-8; invalid bytes were read as U+FFFD"),
             );
         }
         id
@@ -141,7 +172,10 @@ impl Loader<'_> {
 
     fn add_text(&mut self, name: String, origin: SourceOrigin, text: String) -> FileId {
         let text: Arc<str> = Arc::from(text);
-        let id = self.loaded.sources.add(SourceFile::new(name, origin, text.clone()));
+        let id = self
+            .loaded
+            .sources
+            .add(SourceFile::new(name, origin, text.clone()));
         let parsed = syntax::parse(id, &text);
         self.loaded.files.push(parsed.file);
         self.loaded.comments.push(parsed.comments);
@@ -167,7 +201,9 @@ impl Loader<'_> {
             })
             .collect();
         for (index, source, span) in uses {
-            let Some(target) = self.import_target(id, &source) else { continue };
+            let Some(target) = self.import_target(id, &source) else {
+                continue;
+            };
             self.loaded.imports[id.0 as usize].push((index, target));
             if self.visits[target.0 as usize] == Visit::Active || target == id {
                 self.report_cycle(target, span);
@@ -184,17 +220,31 @@ impl Loader<'_> {
 
     fn report_cycle(&mut self, target: FileId, span: Span) {
         let mut chain: Vec<String> = Vec::new();
-        let start = self.stack.iter().position(|(file, _)| *file == target).unwrap_or(self.stack.len());
-        let names = |file: FileId, sources: &SourceMap| sources.get(file).map(|f| f.name.clone()).unwrap_or_default();
+        let start = self
+            .stack
+            .iter()
+            .position(|(file, _)| *file == target)
+            .unwrap_or(self.stack.len());
+        let names = |file: FileId, sources: &SourceMap| {
+            sources
+                .get(file)
+                .map(|f| f.name.clone())
+                .unwrap_or_default()
+        };
         for (file, _) in &self.stack[start..] {
             chain.push(names(*file, &self.loaded.sources));
         }
         chain.push(names(span.file, &self.loaded.sources));
         chain.push(names(target, &self.loaded.sources));
         chain.dedup();
-        let mut diagnostic = Diagnostic::new(Code::ImportCycle, "import cycle", span, "this import closes the cycle")
-            .with_note(format!("the cycle: {}", chain.join(" → ")))
-            .with_help("move the blocks both files need into a third file that both import");
+        let mut diagnostic = Diagnostic::new(
+            Code::ImportCycle,
+            "import cycle",
+            span,
+            "this import closes the cycle",
+        )
+        .with_note(format!("the cycle: {}", chain.join(" → ")))
+        .with_help("move the blocks both files need into a third file that both import");
         for (_, use_span) in &self.stack[start..] {
             diagnostic = diagnostic.with_label(*use_span, "imported here");
         }
@@ -209,25 +259,54 @@ impl Loader<'_> {
                 }
                 match stdlib::module(&name.name) {
                     Some(text) => {
-                        let id = self.add_text(format!("<stdlib>/{}.blk", name.name), SourceOrigin::Stdlib(name.name.clone()), text.to_string());
+                        let id = self.add_text(
+                            format!("<stdlib>/{}.blk", name.name),
+                            SourceOrigin::Stdlib(name.name.clone()),
+                            text.to_string(),
+                        );
                         Some(id)
                     }
                     None => {
-                        let mut diagnostic = Diagnostic::new(Code::UnknownModule, format!("no library module `{}`", name.name), name.span, "unknown module");
-                        diagnostic = match crate::base::suggest::closest(&name.name, stdlib::module_names()) {
-                            Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
-                            None => diagnostic.with_help(format!("the modules are: {}", stdlib::module_names().collect::<Vec<_>>().join(", "))),
-                        };
+                        let mut diagnostic = Diagnostic::new(
+                            Code::UnknownModule,
+                            format!("no library module `{}`", name.name),
+                            name.span,
+                            "unknown module",
+                        );
+                        diagnostic =
+                            match crate::base::suggest::closest(&name.name, stdlib::module_names())
+                            {
+                                Some(close) => {
+                                    diagnostic.with_help(format!("did you mean `{close}`?"))
+                                }
+                                None => diagnostic.with_help(format!(
+                                    "the modules are: {}",
+                                    stdlib::module_names().collect::<Vec<_>>().join(", ")
+                                )),
+                            };
                         self.loaded.diagnostics.push(diagnostic);
                         None
                     }
                 }
             }
             ast::UseSource::File { path, span } => {
-                let base = match self.loaded.sources.get(importer).map(|file| file.origin.clone()) {
-                    Some(SourceOrigin::Path(importer_path)) => importer_path.parent().map(Path::to_path_buf).unwrap_or_default(),
+                let base = match self
+                    .loaded
+                    .sources
+                    .get(importer)
+                    .map(|file| file.origin.clone())
+                {
+                    Some(SourceOrigin::Path(importer_path)) => importer_path
+                        .parent()
+                        .map(Path::to_path_buf)
+                        .unwrap_or_default(),
                     Some(SourceOrigin::Stdlib(_)) => {
-                        self.loaded.diagnostics.push(Diagnostic::new(Code::FileNotFound, "library modules cannot import files", *span, "not allowed here"));
+                        self.loaded.diagnostics.push(Diagnostic::new(
+                            Code::FileNotFound,
+                            "library modules cannot import files",
+                            *span,
+                            "not allowed here",
+                        ));
                         return None;
                     }
                     _ => PathBuf::new(),
@@ -238,13 +317,22 @@ impl Loader<'_> {
                 }
                 match self.source_loader.read(&full) {
                     Ok(bytes) => {
-                        let id = self.add_bytes(full.display().to_string(), SourceOrigin::Path(full), bytes);
+                        let id = self.add_bytes(
+                            full.display().to_string(),
+                            SourceOrigin::Path(full),
+                            bytes,
+                        );
                         Some(id)
                     }
                     Err(error) => {
                         self.loaded.diagnostics.push(
-                            Diagnostic::new(Code::FileNotFound, format!("cannot read `{}`: {error}", full.display()), *span, "imported here")
-                                .with_help("paths in `use \"…\"` are relative to the importing file"),
+                            Diagnostic::new(
+                                Code::FileNotFound,
+                                format!("cannot read `{}`: {error}", full.display()),
+                                *span,
+                                "imported here",
+                            )
+                            .with_help("paths in `use \"…\"` are relative to the importing file"),
                         );
                         None
                     }

@@ -11,7 +11,13 @@ use crate::syntax::ast::{self, Ident, StudyKind};
 
 /// Resolve every loaded file.
 pub fn resolve(loaded: &Loaded) -> (Program, Vec<Diagnostic>) {
-    let mut lowering = Lowering { loaded, program: Program::default(), diagnostics: Vec::new(), item_ids: HashMap::new(), used_imports: Vec::new() };
+    let mut lowering = Lowering {
+        loaded,
+        program: Program::default(),
+        diagnostics: Vec::new(),
+        item_ids: HashMap::new(),
+        used_imports: Vec::new(),
+    };
     lowering.allocate();
     lowering.build_scopes();
     lowering.build_skeletons();
@@ -46,7 +52,11 @@ struct Context<'c> {
 
 impl<'l> Lowering<'l> {
     fn files(&self) -> impl Iterator<Item = (FileId, &'l ast::File)> + 'l {
-        self.loaded.files.iter().enumerate().map(|(index, file)| (FileId(index as u32), file))
+        self.loaded
+            .files
+            .iter()
+            .enumerate()
+            .map(|(index, file)| (FileId(index as u32), file))
     }
 
     fn allocate(&mut self) {
@@ -106,7 +116,9 @@ impl<'l> Lowering<'l> {
     /// Items a file defines itself, in order.
     fn own_items(&self, file: FileId) -> Vec<ItemRef> {
         let count = self.loaded.files[file.0 as usize].items.len();
-        (0..count).filter_map(|index| self.item_ids.get(&(file, index)).copied()).collect()
+        (0..count)
+            .filter_map(|index| self.item_ids.get(&(file, index)).copied())
+            .collect()
     }
 
     fn build_scopes(&mut self) {
@@ -117,12 +129,19 @@ impl<'l> Lowering<'l> {
             let mut scope: Vec<(String, ItemRef)> = Vec::new();
             for item in self.own_items(file) {
                 let name = self.item_name(item).clone();
-                if let Some((_, previous)) = scope.iter().find(|(existing, _)| *existing == name.name) {
+                if let Some((_, previous)) =
+                    scope.iter().find(|(existing, _)| *existing == name.name)
+                {
                     let previous_span = self.item_name(*previous).span;
                     self.diagnostics.push(
-                        Diagnostic::new(Code::DuplicateDefinition, format!("`{}` is defined twice", name.name), name.span, "defined again here")
-                            .with_label(previous_span, "first defined here")
-                            .with_help("rename one of them"),
+                        Diagnostic::new(
+                            Code::DuplicateDefinition,
+                            format!("`{}` is defined twice", name.name),
+                            name.span,
+                            "defined again here",
+                        )
+                        .with_label(previous_span, "first defined here")
+                        .with_help("rename one of them"),
                     );
                     continue;
                 }
@@ -131,44 +150,84 @@ impl<'l> Lowering<'l> {
             let own_count = scope.len();
             let mut globbed: Vec<(String, ItemRef)> = Vec::new();
             for &(item_index, target) in &self.loaded.imports[index] {
-                let ast::Item::Use(use_item) = &self.loaded.files[index].items[item_index] else { continue };
+                let ast::Item::Use(use_item) = &self.loaded.files[index].items[item_index] else {
+                    continue;
+                };
                 let target_items = self.own_items(target);
                 match &use_item.names {
                     ast::UseNames::All => {
                         for item in target_items {
                             let name = self.item_name(item).name.clone();
-                            if !scope.iter().any(|(existing, _)| *existing == name) && !globbed.iter().any(|(existing, _)| *existing == name) {
+                            if !scope.iter().any(|(existing, _)| *existing == name)
+                                && !globbed.iter().any(|(existing, _)| *existing == name)
+                            {
                                 globbed.push((name, item));
                             }
                         }
                     }
                     ast::UseNames::Some(names) => {
                         for wanted in names {
-                            let Some(item) = target_items.iter().copied().find(|item| self.item_name(*item).name == wanted.name) else {
-                                let candidates: Vec<&str> = target_items.iter().map(|item| self.item_name(*item).name.as_str()).collect();
-                                let source_name = self.loaded.sources.get(target).map(|f| f.name.clone()).unwrap_or_default();
-                                let mut diagnostic = Diagnostic::new(Code::UnknownItem, format!("`{source_name}` has no item `{}`", wanted.name), wanted.span, "not defined there");
-                                if let Some(close) = closest(&wanted.name, candidates.iter().copied()) {
-                                    diagnostic = diagnostic.with_help(format!("did you mean `{close}`?"));
+                            let Some(item) = target_items
+                                .iter()
+                                .copied()
+                                .find(|item| self.item_name(*item).name == wanted.name)
+                            else {
+                                let candidates: Vec<&str> = target_items
+                                    .iter()
+                                    .map(|item| self.item_name(*item).name.as_str())
+                                    .collect();
+                                let source_name = self
+                                    .loaded
+                                    .sources
+                                    .get(target)
+                                    .map(|f| f.name.clone())
+                                    .unwrap_or_default();
+                                let mut diagnostic = Diagnostic::new(
+                                    Code::UnknownItem,
+                                    format!("`{source_name}` has no item `{}`", wanted.name),
+                                    wanted.span,
+                                    "not defined there",
+                                );
+                                if let Some(close) =
+                                    closest(&wanted.name, candidates.iter().copied())
+                                {
+                                    diagnostic =
+                                        diagnostic.with_help(format!("did you mean `{close}`?"));
                                 }
                                 self.diagnostics.push(diagnostic);
                                 continue;
                             };
-                            if let Some(position) = scope.iter().position(|(existing, _)| *existing == wanted.name) {
+                            if let Some(position) = scope
+                                .iter()
+                                .position(|(existing, _)| *existing == wanted.name)
+                            {
                                 let (_, previous) = scope[position];
                                 if previous == item {
                                     continue;
                                 }
-                                let previous_span = if position < own_count { self.item_name(previous).span } else { wanted.span };
+                                let previous_span = if position < own_count {
+                                    self.item_name(previous).span
+                                } else {
+                                    wanted.span
+                                };
                                 self.diagnostics.push(
-                                    Diagnostic::new(Code::DuplicateDefinition, format!("`{}` is defined twice", wanted.name), wanted.span, "imported here")
-                                        .with_label(previous_span, "already defined here")
-                                        .with_help("rename one of them, or import only one"),
+                                    Diagnostic::new(
+                                        Code::DuplicateDefinition,
+                                        format!("`{}` is defined twice", wanted.name),
+                                        wanted.span,
+                                        "imported here",
+                                    )
+                                    .with_label(previous_span, "already defined here")
+                                    .with_help("rename one of them, or import only one"),
                                 );
                                 continue;
                             }
-                            self.program.references.push(Reference { span: wanted.span, def: Def::Item(item) });
-                            self.used_imports.push((file, wanted.name.clone(), wanted.span, false));
+                            self.program.references.push(Reference {
+                                span: wanted.span,
+                                def: Def::Item(item),
+                            });
+                            self.used_imports
+                                .push((file, wanted.name.clone(), wanted.span, false));
                             scope.push((wanted.name.clone(), item));
                         }
                     }
@@ -176,7 +235,11 @@ impl<'l> Lowering<'l> {
             }
             // Names defined or imported explicitly win over glob imports.
             let explicit: Vec<String> = scope.iter().map(|(name, _)| name.clone()).collect();
-            scope.extend(globbed.into_iter().filter(|(name, _)| !explicit.contains(name)));
+            scope.extend(
+                globbed
+                    .into_iter()
+                    .filter(|(name, _)| !explicit.contains(name)),
+            );
             self.program.scopes[index] = FileScope { items: scope };
         }
     }
@@ -196,8 +259,13 @@ impl<'l> Lowering<'l> {
             let is_root = self.loaded.roots.contains(&file);
             if !used && is_root {
                 self.diagnostics.push(
-                    Diagnostic::new(Code::UnusedImport, format!("unused import `{name}`"), span, "never used")
-                        .with_help("remove it from the `use`"),
+                    Diagnostic::new(
+                        Code::UnusedImport,
+                        format!("unused import `{name}`"),
+                        span,
+                        "never used",
+                    )
+                    .with_help("remove it from the `use`"),
                 );
             }
         }
@@ -207,8 +275,12 @@ impl<'l> Lowering<'l> {
     fn build_skeletons(&mut self) {
         for (file_id, file) in self.files() {
             for (index, item) in file.items.iter().enumerate() {
-                let ast::Item::Block(block) = item else { continue };
-                let Some(ItemRef::Block(id)) = self.item_ids.get(&(file_id, index)).copied() else { continue };
+                let ast::Item::Block(block) = item else {
+                    continue;
+                };
+                let Some(ItemRef::Block(id)) = self.item_ids.get(&(file_id, index)).copied() else {
+                    continue;
+                };
                 self.skeleton(id, file_id, block);
             }
         }
@@ -238,7 +310,12 @@ impl<'l> Lowering<'l> {
                         ast::DeclKind::State => LocalKind::State,
                         ast::DeclKind::Let => LocalKind::Let,
                     };
-                    if block.native && !matches!(kind, LocalKind::Param | LocalKind::Input | LocalKind::Output) {
+                    if block.native
+                        && !matches!(
+                            kind,
+                            LocalKind::Param | LocalKind::Input | LocalKind::Output
+                        )
+                    {
                         self.diagnostics.push(
                             Diagnostic::new(Code::NativeBody, format!("`{}` in a native block", decl.kind.keyword()), decl.span, "not allowed in a native block")
                                 .with_help("a native block declares only params and ports; its behaviour is implemented in Rust"),
@@ -254,10 +331,24 @@ impl<'l> Lowering<'l> {
                         span: decl.span,
                     });
                 }
-                ast::Stmt::Assign { target, value, doc, span } => {
-                    let ast::ExprKind::Name(name) = &target.kind else { continue };
-                    let Some((block_name, _, comprehension)) = instantiation(value) else { continue };
-                    let Some(ItemRef::Block(child)) = self.program.scopes.get(file.0 as usize).and_then(|scope| scope.get(&block_name.name)) else {
+                ast::Stmt::Assign {
+                    target,
+                    value,
+                    doc,
+                    span,
+                } => {
+                    let ast::ExprKind::Name(name) = &target.kind else {
+                        continue;
+                    };
+                    let Some((block_name, _, comprehension)) = instantiation(value) else {
+                        continue;
+                    };
+                    let Some(ItemRef::Block(child)) = self
+                        .program
+                        .scopes
+                        .get(file.0 as usize)
+                        .and_then(|scope| scope.get(&block_name.name))
+                    else {
                         continue;
                     };
                     if let Some(previous) = seen.insert(name.name.clone(), name.span) {
@@ -274,7 +365,10 @@ impl<'l> Lowering<'l> {
                             feedthrough: None,
                             span: var.span,
                         });
-                        ArraySpec { var: LocalId(locals.len() as u32 - 1), iter: error_expr(var.span) }
+                        ArraySpec {
+                            var: LocalId(locals.len() as u32 - 1),
+                            iter: error_expr(var.span),
+                        }
                     });
                     instances.push(Instance {
                         name: name.clone(),
@@ -296,18 +390,32 @@ impl<'l> Lowering<'l> {
 
     fn duplicate(&mut self, name: &str, span: Span, previous: Span) {
         self.diagnostics.push(
-            Diagnostic::new(Code::DuplicateDefinition, format!("`{name}` is declared twice"), span, "declared again here")
-                .with_label(previous, "first declared here")
-                .with_help("rename one of them"),
+            Diagnostic::new(
+                Code::DuplicateDefinition,
+                format!("`{name}` is declared twice"),
+                span,
+                "declared again here",
+            )
+            .with_label(previous, "first declared here")
+            .with_help("rename one of them"),
         );
     }
 
     fn lower_consts(&mut self) {
         for (file_id, file) in self.files() {
             for (index, item) in file.items.iter().enumerate() {
-                let ast::Item::Const(constant) = item else { continue };
-                let Some(ItemRef::Const(id)) = self.item_ids.get(&(file_id, index)).copied() else { continue };
-                let context = Context { file: file_id, block: None, loop_var: None, study_model: None };
+                let ast::Item::Const(constant) = item else {
+                    continue;
+                };
+                let Some(ItemRef::Const(id)) = self.item_ids.get(&(file_id, index)).copied() else {
+                    continue;
+                };
+                let context = Context {
+                    file: file_id,
+                    block: None,
+                    loop_var: None,
+                    study_model: None,
+                };
                 let value = self.expr(&constant.value, context);
                 self.program.consts[id.index()].value = value;
             }
@@ -317,25 +425,41 @@ impl<'l> Lowering<'l> {
     fn lower_blocks(&mut self) {
         for (file_id, file) in self.files() {
             for (index, item) in file.items.iter().enumerate() {
-                let ast::Item::Block(block) = item else { continue };
-                let Some(ItemRef::Block(id)) = self.item_ids.get(&(file_id, index)).copied() else { continue };
+                let ast::Item::Block(block) = item else {
+                    continue;
+                };
+                let Some(ItemRef::Block(id)) = self.item_ids.get(&(file_id, index)).copied() else {
+                    continue;
+                };
                 self.lower_block(id, file_id, block);
             }
         }
     }
 
     fn lower_block(&mut self, id: BlockId, file: FileId, block: &ast::Block) {
-        let context = Context { file, block: Some(id), loop_var: None, study_model: None };
+        let context = Context {
+            file,
+            block: Some(id),
+            loop_var: None,
+            study_model: None,
+        };
         let mut equations = Vec::new();
         for stmt in &block.body {
             match stmt {
                 ast::Stmt::Decl(decl) => {
-                    let Some(local_id) = self.program.blocks[id.index()].find_local(&decl.name.name) else { continue };
+                    let Some(local_id) =
+                        self.program.blocks[id.index()].find_local(&decl.name.name)
+                    else {
+                        continue;
+                    };
                     if self.program.blocks[id.index()].locals[local_id.index()].span != decl.span {
                         continue; // a duplicate, already reported
                     }
                     let value = decl.value.as_ref().map(|value| self.expr(value, context));
-                    let feedthrough = decl.feedthrough.as_ref().map(|names| self.feedthrough(id, block.native, decl, names));
+                    let feedthrough = decl
+                        .feedthrough
+                        .as_ref()
+                        .map(|names| self.feedthrough(id, block.native, decl, names));
                     let local = &mut self.program.blocks[id.index()].locals[local_id.index()];
                     local.value = value;
                     local.feedthrough = feedthrough;
@@ -343,23 +467,46 @@ impl<'l> Lowering<'l> {
                 ast::Stmt::Der { state, value, span } => {
                     let value = self.expr(value, context);
                     match self.program.blocks[id.index()].find_local(&state.name) {
-                        Some(local_id) if self.program.blocks[id.index()].local(local_id).kind == LocalKind::State => {
-                            self.program.references.push(Reference { span: state.span, def: Def::Local(id, local_id) });
-                            equations.push(Equation { target: Target::Der(local_id), value, span: *span });
+                        Some(local_id)
+                            if self.program.blocks[id.index()].local(local_id).kind
+                                == LocalKind::State =>
+                        {
+                            self.program.references.push(Reference {
+                                span: state.span,
+                                def: Def::Local(id, local_id),
+                            });
+                            equations.push(Equation {
+                                target: Target::Der(local_id),
+                                value,
+                                span: *span,
+                            });
                         }
                         Some(local_id) => {
                             let local = self.program.blocks[id.index()].local(local_id);
                             let (kind, declared) = (local.kind.describe(), local.name.span);
                             self.diagnostics.push(
-                                Diagnostic::new(Code::DerivativeOfNonState, format!("`{}` is a {kind}, not a state", state.name), state.span, "not a state")
-                                    .with_label(declared, format!("declared as a {kind} here"))
-                                    .with_help(format!("declare it as `state {}: <unit> = <initial value>`", state.name)),
+                                Diagnostic::new(
+                                    Code::DerivativeOfNonState,
+                                    format!("`{}` is a {kind}, not a state", state.name),
+                                    state.span,
+                                    "not a state",
+                                )
+                                .with_label(declared, format!("declared as a {kind} here"))
+                                .with_help(format!(
+                                    "declare it as `state {}: <unit> = <initial value>`",
+                                    state.name
+                                )),
                             );
                         }
                         None => self.unknown_name(&state.name, state.span, context),
                     }
                 }
-                ast::Stmt::Assign { target, value, span, .. } => {
+                ast::Stmt::Assign {
+                    target,
+                    value,
+                    span,
+                    ..
+                } => {
                     if block.native {
                         self.diagnostics.push(
                             Diagnostic::new(Code::NativeBody, "equation in a native block", *span, "not allowed in a native block")
@@ -377,11 +524,22 @@ impl<'l> Lowering<'l> {
         self.program.blocks[id.index()].equations = equations;
     }
 
-    fn feedthrough(&mut self, block: BlockId, native: bool, decl: &ast::Decl, names: &[Ident]) -> Vec<LocalId> {
+    fn feedthrough(
+        &mut self,
+        block: BlockId,
+        native: bool,
+        decl: &ast::Decl,
+        names: &[Ident],
+    ) -> Vec<LocalId> {
         if !native || decl.kind != ast::DeclKind::Output {
             self.diagnostics.push(
-                Diagnostic::new(Code::NativeBody, "`from [...]` outside a native block's output", decl.span, "only for outputs of native blocks")
-                    .with_help("the feedthrough of ordinary blocks is computed from their equations"),
+                Diagnostic::new(
+                    Code::NativeBody,
+                    "`from [...]` outside a native block's output",
+                    decl.span,
+                    "only for outputs of native blocks",
+                )
+                .with_help("the feedthrough of ordinary blocks is computed from their equations"),
             );
             return Vec::new();
         }
@@ -389,14 +547,28 @@ impl<'l> Lowering<'l> {
         for name in names {
             let found = self.program.blocks[block.index()].find_local(&name.name);
             match found {
-                Some(local) if self.program.blocks[block.index()].local(local).kind == LocalKind::Input => {
-                    self.program.references.push(Reference { span: name.span, def: Def::Local(block, local) });
+                Some(local)
+                    if self.program.blocks[block.index()].local(local).kind == LocalKind::Input =>
+                {
+                    self.program.references.push(Reference {
+                        span: name.span,
+                        def: Def::Local(block, local),
+                    });
                     inputs.push(local);
                 }
                 _ => {
-                    let candidates: Vec<String> = self.program.blocks[block.index()].locals_of(LocalKind::Input).map(|(_, l)| l.name.name.clone()).collect();
-                    let mut diagnostic = Diagnostic::new(Code::UnknownName, format!("no input `{}`", name.name), name.span, "not an input of this block");
-                    if let Some(close) = closest(&name.name, candidates.iter().map(String::as_str)) {
+                    let candidates: Vec<String> = self.program.blocks[block.index()]
+                        .locals_of(LocalKind::Input)
+                        .map(|(_, l)| l.name.name.clone())
+                        .collect();
+                    let mut diagnostic = Diagnostic::new(
+                        Code::UnknownName,
+                        format!("no input `{}`", name.name),
+                        name.span,
+                        "not an input of this block",
+                    );
+                    if let Some(close) = closest(&name.name, candidates.iter().map(String::as_str))
+                    {
                         diagnostic = diagnostic.with_help(format!("did you mean `{close}`?"));
                     }
                     self.diagnostics.push(diagnostic);
@@ -406,44 +578,83 @@ impl<'l> Lowering<'l> {
         inputs
     }
 
-    fn assignment(&mut self, id: BlockId, context: Context, target: &ast::Expr, value: &ast::Expr, span: Span) -> Option<Equation> {
+    fn assignment(
+        &mut self,
+        id: BlockId,
+        context: Context,
+        target: &ast::Expr,
+        value: &ast::Expr,
+        span: Span,
+    ) -> Option<Equation> {
         // An instance statement: `name = Block(...)` or `name = [Block(...) for k in ...]`.
         if let ast::ExprKind::Name(name) = &target.kind {
-            let instance_index = self.program.blocks[id.index()].instances.iter().position(|instance| instance.span == span);
+            let instance_index = self.program.blocks[id.index()]
+                .instances
+                .iter()
+                .position(|instance| instance.span == span);
             if let Some(instance_index) = instance_index {
                 self.lower_instance(id, InstanceId(instance_index as u32), context, value);
                 return None;
             }
-            if instantiation(value).is_some_and(|(callee, _, _)| matches!(self.program.scopes[context.file.0 as usize].get(&callee.name), Some(ItemRef::Block(_)))) {
+            if instantiation(value).is_some_and(|(callee, _, _)| {
+                matches!(
+                    self.program.scopes[context.file.0 as usize].get(&callee.name),
+                    Some(ItemRef::Block(_))
+                )
+            }) {
                 return None; // a duplicate instance name, already reported
             }
-            let is_local = self.program.blocks[id.index()].find_local(&name.name).is_some();
-            if let (false, Some((callee, _, _))) = (is_local, instantiation(value)) {
-                if Builtin::from_name(&callee.name).is_none() {
-                    self.unknown_block(callee, context.file);
-                    return None;
-                }
+            let is_local = self.program.blocks[id.index()]
+                .find_local(&name.name)
+                .is_some();
+            if let (false, Some((callee, _, _))) = (is_local, instantiation(value))
+                && Builtin::from_name(&callee.name).is_none()
+            {
+                self.unknown_block(callee, context.file);
+                return None;
             }
             let value = self.expr(value, context);
             return match self.program.blocks[id.index()].find_local(&name.name) {
                 Some(local_id) => {
                     let local = self.program.blocks[id.index()].local(local_id);
-                    self.program.references.push(Reference { span: name.span, def: Def::Local(id, local_id) });
+                    self.program.references.push(Reference {
+                        span: name.span,
+                        def: Def::Local(id, local_id),
+                    });
                     if local.kind == LocalKind::Output {
-                        Some(Equation { target: Target::Output(local_id), value, span })
+                        Some(Equation {
+                            target: Target::Output(local_id),
+                            value,
+                            span,
+                        })
                     } else {
                         let (kind, declared) = (local.kind, local.name.span);
                         let help = match kind {
-                            LocalKind::State => format!("states are defined by their derivative: `der {} = …`", name.name),
-                            LocalKind::Let => format!("a let is defined once: `let {} = …`", name.name),
-                            LocalKind::Input => "inputs are driven from outside the block".to_string(),
-                            LocalKind::Param => "params are constant; set them where the block is instantiated".to_string(),
+                            LocalKind::State => format!(
+                                "states are defined by their derivative: `der {} = …`",
+                                name.name
+                            ),
+                            LocalKind::Let => {
+                                format!("a let is defined once: `let {} = …`", name.name)
+                            }
+                            LocalKind::Input => {
+                                "inputs are driven from outside the block".to_string()
+                            }
+                            LocalKind::Param => {
+                                "params are constant; set them where the block is instantiated"
+                                    .to_string()
+                            }
                             _ => "only outputs and child inputs can be assigned".to_string(),
                         };
                         self.diagnostics.push(
-                            Diagnostic::new(Code::NotAssignable, format!("cannot assign to {} `{}`", kind.describe(), name.name), name.span, "assigned here")
-                                .with_label(declared, format!("declared as a {} here", kind.describe()))
-                                .with_help(help),
+                            Diagnostic::new(
+                                Code::NotAssignable,
+                                format!("cannot assign to {} `{}`", kind.describe(), name.name),
+                                name.span,
+                                "assigned here",
+                            )
+                            .with_label(declared, format!("declared as a {} here", kind.describe()))
+                            .with_help(help),
                         );
                         None
                     }
@@ -458,24 +669,44 @@ impl<'l> Lowering<'l> {
         if let ast::ExprKind::Field { base, field } = &target.kind {
             let (base_name, index) = match &base.kind {
                 ast::ExprKind::Name(name) => (Some(name), None),
-                ast::ExprKind::Index { base: inner, indices } => match &inner.kind {
-                    ast::ExprKind::Name(name) if indices.len() == 1 => (Some(name), indices.first()),
+                ast::ExprKind::Index {
+                    base: inner,
+                    indices,
+                } => match &inner.kind {
+                    ast::ExprKind::Name(name) if indices.len() == 1 => {
+                        (Some(name), indices.first())
+                    }
                     _ => (None, None),
                 },
                 _ => (None, None),
             };
             if let Some(base_name) = base_name {
                 let value = self.expr(value, context);
-                let instance = self.program.blocks[id.index()].instances.iter().position(|instance| instance.name.name == base_name.name);
+                let instance = self.program.blocks[id.index()]
+                    .instances
+                    .iter()
+                    .position(|instance| instance.name.name == base_name.name);
                 let Some(instance) = instance.map(|index| InstanceId(index as u32)) else {
                     self.unknown_instance(id, base_name);
                     return None;
                 };
-                self.program.references.push(Reference { span: base_name.span, def: Def::Instance(id, instance) });
+                self.program.references.push(Reference {
+                    span: base_name.span,
+                    def: Def::Instance(id, instance),
+                });
                 let index = index.map(|index| Box::new(self.expr(index, context)));
                 let child = self.program.blocks[id.index()].instances[instance.index()].block?;
                 let port = self.child_port(child, field, &[LocalKind::Input])?;
-                return Some(Equation { target: Target::InstanceInput { instance, index, port, span: target.span }, value, span });
+                return Some(Equation {
+                    target: Target::InstanceInput {
+                        instance,
+                        index,
+                        port,
+                        span: target.span,
+                    },
+                    value,
+                    span,
+                });
             }
         }
         self.diagnostics.push(
@@ -493,7 +724,12 @@ impl<'l> Lowering<'l> {
             .filter(|(_, item)| matches!(item, ItemRef::Block(_)))
             .map(|(name, _)| name.clone())
             .collect();
-        let mut diagnostic = Diagnostic::new(Code::UnknownName, format!("unknown block `{}`", callee.name), callee.span, "no block of this name in scope");
+        let mut diagnostic = Diagnostic::new(
+            Code::UnknownName,
+            format!("unknown block `{}`", callee.name),
+            callee.span,
+            "no block of this name in scope",
+        );
         diagnostic = match closest(&callee.name, candidates.iter().map(String::as_str)) {
             Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
             None => diagnostic.with_help("define the block in this file or import it with `use`"),
@@ -502,13 +738,29 @@ impl<'l> Lowering<'l> {
     }
 
     fn unknown_instance(&mut self, block: BlockId, name: &Ident) {
-        let candidates: Vec<String> = self.program.blocks[block.index()].instances.iter().map(|instance| instance.name.name.clone()).collect();
-        let is_local = self.program.blocks[block.index()].find_local(&name.name).is_some();
+        let candidates: Vec<String> = self.program.blocks[block.index()]
+            .instances
+            .iter()
+            .map(|instance| instance.name.name.clone())
+            .collect();
+        let is_local = self.program.blocks[block.index()]
+            .find_local(&name.name)
+            .is_some();
         let mut diagnostic = if is_local {
-            Diagnostic::new(Code::NotAssignable, format!("`{}` is not an instance", name.name), name.span, "not an instance")
-                .with_help("only the inputs of child instances can be connected with `child.port = …`")
+            Diagnostic::new(
+                Code::NotAssignable,
+                format!("`{}` is not an instance", name.name),
+                name.span,
+                "not an instance",
+            )
+            .with_help("only the inputs of child instances can be connected with `child.port = …`")
         } else {
-            Diagnostic::new(Code::UnknownName, format!("no instance `{}` in this block", name.name), name.span, "unknown instance")
+            Diagnostic::new(
+                Code::UnknownName,
+                format!("no instance `{}` in this block", name.name),
+                name.span,
+                "unknown instance",
+            )
         };
         if let Some(close) = closest(&name.name, candidates.iter().map(String::as_str)) {
             diagnostic = diagnostic.with_help(format!("did you mean `{close}`?"));
@@ -517,43 +769,92 @@ impl<'l> Lowering<'l> {
     }
 
     /// A port of a child block, by name, among the given kinds.
-    fn child_port(&mut self, child: BlockId, field: &Ident, kinds: &[LocalKind]) -> Option<LocalId> {
+    fn child_port(
+        &mut self,
+        child: BlockId,
+        field: &Ident,
+        kinds: &[LocalKind],
+    ) -> Option<LocalId> {
         let child_block = &self.program.blocks[child.index()];
         if let Some(local) = child_block.find_local(&field.name) {
             if kinds.contains(&child_block.local(local).kind) {
-                self.program.references.push(Reference { span: field.span, def: Def::Local(child, local) });
+                self.program.references.push(Reference {
+                    span: field.span,
+                    def: Def::Local(child, local),
+                });
                 return Some(local);
             }
             let kind = child_block.local(local).kind.describe();
             let declared = child_block.local(local).name.span;
-            let wanted = kinds.iter().map(|kind| kind.describe()).collect::<Vec<_>>().join(" or ");
+            let wanted = kinds
+                .iter()
+                .map(|kind| kind.describe())
+                .collect::<Vec<_>>()
+                .join(" or ");
             self.diagnostics.push(
-                Diagnostic::new(Code::UnknownPort, format!("`{}` of `{}` is a {kind}, not an {wanted}", field.name, child_block.name.name), field.span, format!("not an {wanted}"))
-                    .with_label(declared, format!("declared as a {kind} here")),
+                Diagnostic::new(
+                    Code::UnknownPort,
+                    format!(
+                        "`{}` of `{}` is a {kind}, not an {wanted}",
+                        field.name, child_block.name.name
+                    ),
+                    field.span,
+                    format!("not an {wanted}"),
+                )
+                .with_label(declared, format!("declared as a {kind} here")),
             );
             return None;
         }
-        let candidates: Vec<&str> = child_block.locals.iter().filter(|local| kinds.contains(&local.kind)).map(|local| local.name.name.as_str()).collect();
-        let mut diagnostic = Diagnostic::new(Code::UnknownPort, format!("`{}` has no port `{}`", child_block.name.name, field.name), field.span, "unknown port")
-            .with_label(child_block.name.span, "block defined here");
+        let candidates: Vec<&str> = child_block
+            .locals
+            .iter()
+            .filter(|local| kinds.contains(&local.kind))
+            .map(|local| local.name.name.as_str())
+            .collect();
+        let mut diagnostic = Diagnostic::new(
+            Code::UnknownPort,
+            format!("`{}` has no port `{}`", child_block.name.name, field.name),
+            field.span,
+            "unknown port",
+        )
+        .with_label(child_block.name.span, "block defined here");
         diagnostic = match closest(&field.name, candidates.iter().copied()) {
             Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
-            None if !candidates.is_empty() => diagnostic.with_help(format!("its ports are: {}", candidates.join(", "))),
+            None if !candidates.is_empty() => {
+                diagnostic.with_help(format!("its ports are: {}", candidates.join(", ")))
+            }
             None => diagnostic,
         };
         self.diagnostics.push(diagnostic);
         None
     }
 
-    fn lower_instance(&mut self, block: BlockId, instance: InstanceId, context: Context, value: &ast::Expr) {
-        let Some((callee, args, comprehension)) = instantiation(value) else { return };
-        let Some(child) = self.program.blocks[block.index()].instances[instance.index()].block else { return };
-        self.program.references.push(Reference { span: callee.span, def: Def::Item(ItemRef::Block(child)) });
+    fn lower_instance(
+        &mut self,
+        block: BlockId,
+        instance: InstanceId,
+        context: Context,
+        value: &ast::Expr,
+    ) {
+        let Some((callee, args, comprehension)) = instantiation(value) else {
+            return;
+        };
+        let Some(child) = self.program.blocks[block.index()].instances[instance.index()].block
+        else {
+            return;
+        };
+        self.program.references.push(Reference {
+            span: callee.span,
+            def: Def::Item(ItemRef::Block(child)),
+        });
         self.lookup_item(context.file, &callee.name);
         let mut inner = context;
         if let Some((var, iter)) = comprehension {
             let iter = self.expr(iter, context);
-            if let Some(spec) = self.program.blocks[block.index()].instances[instance.index()].array.as_mut() {
+            if let Some(spec) = self.program.blocks[block.index()].instances[instance.index()]
+                .array
+                .as_mut()
+            {
                 spec.iter = iter;
                 inner.loop_var = Some((var.name.as_str(), spec.var));
             }
@@ -562,26 +863,46 @@ impl<'l> Lowering<'l> {
         self.program.blocks[block.index()].instances[instance.index()].args = args;
     }
 
-    fn instance_args(&mut self, child: BlockId, args: &[ast::Arg], context: Context) -> Vec<InstanceArg> {
+    fn instance_args(
+        &mut self,
+        child: BlockId,
+        args: &[ast::Arg],
+        context: Context,
+    ) -> Vec<InstanceArg> {
         let mut lowered = Vec::new();
         let mut seen: HashMap<String, Span> = HashMap::new();
         for arg in args {
             let value = self.expr(&arg.value, context);
             let Some(name) = &arg.name else {
                 self.diagnostics.push(
-                    Diagnostic::new(Code::UnknownArgument, "arguments of a block must be named", arg.value.span, "unnamed argument")
-                        .with_help("write `param = value` or `input = signal`"),
+                    Diagnostic::new(
+                        Code::UnknownArgument,
+                        "arguments of a block must be named",
+                        arg.value.span,
+                        "unnamed argument",
+                    )
+                    .with_help("write `param = value` or `input = signal`"),
                 );
                 continue;
             };
             if let Some(previous) = seen.insert(name.name.clone(), name.span) {
                 self.diagnostics.push(
-                    Diagnostic::new(Code::MultipleDrivers, format!("`{}` is given twice", name.name), name.span, "given again here").with_label(previous, "first given here"),
+                    Diagnostic::new(
+                        Code::MultipleDrivers,
+                        format!("`{}` is given twice", name.name),
+                        name.span,
+                        "given again here",
+                    )
+                    .with_label(previous, "first given here"),
                 );
                 continue;
             }
             let target = self.child_arg(child, name);
-            lowered.push(InstanceArg { name: name.clone(), target, value });
+            lowered.push(InstanceArg {
+                name: name.clone(),
+                target,
+                value,
+            });
         }
         lowered
     }
@@ -589,8 +910,16 @@ impl<'l> Lowering<'l> {
     fn child_arg(&mut self, child: BlockId, name: &Ident) -> Option<LocalId> {
         let child_block = &self.program.blocks[child.index()];
         match child_block.find_local(&name.name) {
-            Some(local) if matches!(child_block.local(local).kind, LocalKind::Param | LocalKind::Input) => {
-                self.program.references.push(Reference { span: name.span, def: Def::Local(child, local) });
+            Some(local)
+                if matches!(
+                    child_block.local(local).kind,
+                    LocalKind::Param | LocalKind::Input
+                ) =>
+            {
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Local(child, local),
+                });
                 Some(local)
             }
             found => {
@@ -601,13 +930,29 @@ impl<'l> Lowering<'l> {
                     .map(|local| local.name.name.as_str())
                     .collect();
                 let message = match found {
-                    Some(local) => format!("`{}` of `{}` is a {}; only params and inputs can be given", name.name, child_block.name.name, child_block.local(local).kind.describe()),
-                    None => format!("`{}` has no param or input `{}`", child_block.name.name, name.name),
+                    Some(local) => format!(
+                        "`{}` of `{}` is a {}; only params and inputs can be given",
+                        name.name,
+                        child_block.name.name,
+                        child_block.local(local).kind.describe()
+                    ),
+                    None => format!(
+                        "`{}` has no param or input `{}`",
+                        child_block.name.name, name.name
+                    ),
                 };
-                let mut diagnostic = Diagnostic::new(Code::UnknownArgument, message, name.span, "unknown argument").with_label(child_block.name.span, "block defined here");
+                let mut diagnostic = Diagnostic::new(
+                    Code::UnknownArgument,
+                    message,
+                    name.span,
+                    "unknown argument",
+                )
+                .with_label(child_block.name.span, "block defined here");
                 diagnostic = match closest(&name.name, candidates.iter().copied()) {
                     Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
-                    None if !candidates.is_empty() => diagnostic.with_help(format!("it takes: {}", candidates.join(", "))),
+                    None if !candidates.is_empty() => {
+                        diagnostic.with_help(format!("it takes: {}", candidates.join(", ")))
+                    }
                     None => diagnostic,
                 };
                 self.diagnostics.push(diagnostic);
@@ -620,8 +965,19 @@ impl<'l> Lowering<'l> {
         let mut candidates: Vec<String> = Vec::new();
         if let Some(block) = context.block {
             let block = &self.program.blocks[block.index()];
-            candidates.extend(block.locals.iter().filter(|local| local.kind != LocalKind::LoopVar).map(|local| local.name.name.clone()));
-            candidates.extend(block.instances.iter().map(|instance| instance.name.name.clone()));
+            candidates.extend(
+                block
+                    .locals
+                    .iter()
+                    .filter(|local| local.kind != LocalKind::LoopVar)
+                    .map(|local| local.name.name.clone()),
+            );
+            candidates.extend(
+                block
+                    .instances
+                    .iter()
+                    .map(|instance| instance.name.name.clone()),
+            );
         }
         if let Some((var, _)) = context.loop_var {
             candidates.push(var.to_string());
@@ -633,7 +989,13 @@ impl<'l> Lowering<'l> {
             candidates.push("model".to_string());
         }
         candidates.push("pi".to_string());
-        let mut diagnostic = Diagnostic::new(Code::UnknownName, format!("unknown name `{name}`"), span, "not found in this scope");
+        candidates.push("time".to_string());
+        let mut diagnostic = Diagnostic::new(
+            Code::UnknownName,
+            format!("unknown name `{name}`"),
+            span,
+            "not found in this scope",
+        );
         if let Some(close) = closest(name, candidates.iter().map(String::as_str)) {
             diagnostic = diagnostic.with_help(format!("did you mean `{close}`?"));
         }
@@ -644,7 +1006,10 @@ impl<'l> Lowering<'l> {
     fn expr(&mut self, expr: &ast::Expr, context: Context) -> Expr {
         let span = expr.span;
         let kind = match &expr.kind {
-            ast::ExprKind::Number { value, integer } => ExprKind::Number { value: *value, integer: *integer },
+            ast::ExprKind::Number { value, integer } => ExprKind::Number {
+                value: *value,
+                integer: *integer,
+            },
             ast::ExprKind::Bool(value) => ExprKind::Bool(*value),
             ast::ExprKind::Str(text) => ExprKind::Str(text.clone()),
             ast::ExprKind::Name(name) => self.name(name, context),
@@ -654,28 +1019,60 @@ impl<'l> Lowering<'l> {
                     return self.study_path(expr, context);
                 }
                 let base = self.expr(base, context);
-                let indices = indices.iter().map(|index| self.expr(index, context)).collect();
-                ExprKind::Index { base: Box::new(base), indices }
+                let indices = indices
+                    .iter()
+                    .map(|index| self.expr(index, context))
+                    .collect();
+                ExprKind::Index {
+                    base: Box::new(base),
+                    indices,
+                }
             }
             ast::ExprKind::Call { callee, args } => self.call(callee, args, span, context),
-            ast::ExprKind::Unary { op, operand } => ExprKind::Unary { op: *op, operand: Box::new(self.expr(operand, context)) },
-            ast::ExprKind::Compare { op, lhs, rhs } => {
-                ExprKind::Compare { op: *op, lhs: Box::new(self.expr(lhs, context)), rhs: Box::new(self.expr(rhs, context)) }
-            }
+            ast::ExprKind::Unary { op, operand } => ExprKind::Unary {
+                op: *op,
+                operand: Box::new(self.expr(operand, context)),
+            },
+            ast::ExprKind::Compare { op, lhs, rhs } => ExprKind::Compare {
+                op: *op,
+                lhs: Box::new(self.expr(lhs, context)),
+                rhs: Box::new(self.expr(rhs, context)),
+            },
             ast::ExprKind::Chain { first, rest } => ExprKind::Chain {
                 first: Box::new(self.expr(first, context)),
-                rest: rest.iter().map(|(op, op_span, operand)| (*op, *op_span, self.expr(operand, context))).collect(),
+                rest: rest
+                    .iter()
+                    .map(|(op, op_span, operand)| (*op, *op_span, self.expr(operand, context)))
+                    .collect(),
             },
-            ast::ExprKind::If { cond, then, otherwise } => ExprKind::If {
+            ast::ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => ExprKind::If {
                 cond: Box::new(self.expr(cond, context)),
                 then: Box::new(self.expr(then, context)),
                 otherwise: Box::new(self.expr(otherwise, context)),
             },
-            ast::ExprKind::Vector(elements) => ExprKind::Vector(elements.iter().map(|element| self.expr(element, context)).collect()),
-            ast::ExprKind::Matrix(rows) => {
-                ExprKind::Matrix(rows.iter().map(|row| row.iter().map(|element| self.expr(element, context)).collect()).collect())
-            }
-            ast::ExprKind::WithUnit { value, unit } => ExprKind::WithUnit { value: Box::new(self.expr(value, context)), unit: unit.clone() },
+            ast::ExprKind::Vector(elements) => ExprKind::Vector(
+                elements
+                    .iter()
+                    .map(|element| self.expr(element, context))
+                    .collect(),
+            ),
+            ast::ExprKind::Matrix(rows) => ExprKind::Matrix(
+                rows.iter()
+                    .map(|row| {
+                        row.iter()
+                            .map(|element| self.expr(element, context))
+                            .collect()
+                    })
+                    .collect(),
+            ),
+            ast::ExprKind::WithUnit { value, unit } => ExprKind::WithUnit {
+                value: Box::new(self.expr(value, context)),
+                unit: unit.clone(),
+            },
             ast::ExprKind::Paren(inner) => return self.expr(inner, context),
             ast::ExprKind::Comprehension { .. } => {
                 self.diagnostics.push(
@@ -684,49 +1081,81 @@ impl<'l> Lowering<'l> {
                 );
                 ExprKind::Error
             }
-            ast::ExprKind::Range { lo, hi } => ExprKind::Range { lo: Box::new(self.expr(lo, context)), hi: Box::new(self.expr(hi, context)) },
+            ast::ExprKind::Range { lo, hi } => ExprKind::Range {
+                lo: Box::new(self.expr(lo, context)),
+                hi: Box::new(self.expr(hi, context)),
+            },
             ast::ExprKind::Error => ExprKind::Error,
         };
         Expr { kind, span }
     }
 
     fn name(&mut self, name: &Ident, context: Context) -> ExprKind {
-        if let Some((var, id)) = context.loop_var {
-            if var == name.name {
-                if let Some(block) = context.block {
-                    self.program.references.push(Reference { span: name.span, def: Def::Local(block, id) });
-                }
-                return ExprKind::Local(id);
+        if let Some((var, id)) = context.loop_var
+            && var == name.name
+        {
+            if let Some(block) = context.block {
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Local(block, id),
+                });
             }
+            return ExprKind::Local(id);
         }
         if let Some(block) = context.block {
             if let Some(local) = self.program.blocks[block.index()].find_local(&name.name) {
-                self.program.references.push(Reference { span: name.span, def: Def::Local(block, local) });
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Local(block, local),
+                });
                 return ExprKind::Local(local);
             }
-            if let Some(instance) = self.program.blocks[block.index()].instances.iter().position(|instance| instance.name.name == name.name) {
-                self.program.references.push(Reference { span: name.span, def: Def::Instance(block, InstanceId(instance as u32)) });
+            if let Some(instance) = self.program.blocks[block.index()]
+                .instances
+                .iter()
+                .position(|instance| instance.name.name == name.name)
+            {
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Instance(block, InstanceId(instance as u32)),
+                });
                 self.diagnostics.push(
-                    Diagnostic::new(Code::TypeMismatch, format!("`{}` is an instance, not a signal", name.name), name.span, "an instance")
-                        .with_help(format!("use one of its outputs: `{}.port`", name.name)),
+                    Diagnostic::new(
+                        Code::TypeMismatch,
+                        format!("`{}` is an instance, not a signal", name.name),
+                        name.span,
+                        "an instance",
+                    )
+                    .with_help(format!("use one of its outputs: `{}.port`", name.name)),
                 );
                 return ExprKind::Error;
             }
         }
         if context.study_model.is_some() && name.name == "model" {
             self.diagnostics.push(
-                Diagnostic::new(Code::InvalidPath, "`model` alone is not a signal", name.span, "name a signal of the model")
-                    .with_help("write a path such as `model.pos` or `model.child.port`"),
+                Diagnostic::new(
+                    Code::InvalidPath,
+                    "`model` alone is not a signal",
+                    name.span,
+                    "name a signal of the model",
+                )
+                .with_help("write a path such as `model.pos` or `model.child.port`"),
             );
             return ExprKind::Error;
         }
         match self.lookup_item(context.file, &name.name) {
             Some(ItemRef::Const(id)) => {
-                self.program.references.push(Reference { span: name.span, def: Def::Item(ItemRef::Const(id)) });
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Item(ItemRef::Const(id)),
+                });
                 return ExprKind::Const(id);
             }
             Some(ItemRef::Study(id)) if context.study_model.is_some() => {
-                self.program.references.push(Reference { span: name.span, def: Def::Item(ItemRef::Study(id)) });
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Item(ItemRef::Study(id)),
+                });
                 return ExprKind::Study(id);
             }
             Some(item) => {
@@ -735,19 +1164,36 @@ impl<'l> Lowering<'l> {
                     ItemRef::Study(_) => "a sim or dispersion",
                     ItemRef::Const(_) => "a constant",
                 };
-                self.program.references.push(Reference { span: name.span, def: Def::Item(item) });
-                self.diagnostics.push(Diagnostic::new(Code::TypeMismatch, format!("`{}` is {what}, not a value", name.name), name.span, "not a value"));
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Item(item),
+                });
+                self.diagnostics.push(Diagnostic::new(
+                    Code::TypeMismatch,
+                    format!("`{}` is {what}, not a value", name.name),
+                    name.span,
+                    "not a value",
+                ));
                 return ExprKind::Error;
             }
             None => {}
         }
         if let Some(builtin) = Builtin::from_name(&name.name) {
-            if builtin == Builtin::Pi {
-                self.program.references.push(Reference { span: name.span, def: Def::Builtin(builtin) });
+            if builtin.is_value() {
+                self.program.references.push(Reference {
+                    span: name.span,
+                    def: Def::Builtin(builtin),
+                });
                 return ExprKind::BuiltinConst(builtin);
             }
             self.diagnostics.push(
-                Diagnostic::new(Code::TypeMismatch, format!("`{}` is a function", name.name), name.span, "not a value").with_help(format!("call it: `{}(…)`", name.name)),
+                Diagnostic::new(
+                    Code::TypeMismatch,
+                    format!("`{}` is a function", name.name),
+                    name.span,
+                    "not a value",
+                )
+                .with_help(format!("call it: `{}(…)`", name.name)),
             );
             return ExprKind::Error;
         }
@@ -755,7 +1201,13 @@ impl<'l> Lowering<'l> {
         ExprKind::Error
     }
 
-    fn field(&mut self, whole: &ast::Expr, base: &ast::Expr, field: &Ident, context: Context) -> ExprKind {
+    fn field(
+        &mut self,
+        whole: &ast::Expr,
+        base: &ast::Expr,
+        field: &Ident,
+        context: Context,
+    ) -> ExprKind {
         if context.study_model.is_some() && path_root_is_model(base) {
             return self.study_path(whole, context).kind;
         }
@@ -763,69 +1215,137 @@ impl<'l> Lowering<'l> {
         if let Some(block) = context.block {
             let (base_name, index) = match &base.kind {
                 ast::ExprKind::Name(name) => (Some(name), None),
-                ast::ExprKind::Index { base: inner, indices } if indices.len() == 1 => match &inner.kind {
+                ast::ExprKind::Index {
+                    base: inner,
+                    indices,
+                } if indices.len() == 1 => match &inner.kind {
                     ast::ExprKind::Name(name) => (Some(name), indices.first()),
                     _ => (None, None),
                 },
                 _ => (None, None),
             };
             if let Some(base_name) = base_name {
-                let is_local = self.program.blocks[block.index()].find_local(&base_name.name).is_some()
-                    || context.loop_var.is_some_and(|(var, _)| var == base_name.name);
-                let instance = self.program.blocks[block.index()].instances.iter().position(|instance| instance.name.name == base_name.name);
+                let is_local = self.program.blocks[block.index()]
+                    .find_local(&base_name.name)
+                    .is_some()
+                    || context
+                        .loop_var
+                        .is_some_and(|(var, _)| var == base_name.name);
+                let instance = self.program.blocks[block.index()]
+                    .instances
+                    .iter()
+                    .position(|instance| instance.name.name == base_name.name);
                 if let (false, Some(instance)) = (is_local, instance) {
                     let instance = InstanceId(instance as u32);
-                    self.program.references.push(Reference { span: base_name.span, def: Def::Instance(block, instance) });
+                    self.program.references.push(Reference {
+                        span: base_name.span,
+                        def: Def::Instance(block, instance),
+                    });
                     let index = index.map(|index| Box::new(self.expr(index, context)));
-                    let Some(child) = self.program.blocks[block.index()].instances[instance.index()].block else { return ExprKind::Error };
+                    let Some(child) =
+                        self.program.blocks[block.index()].instances[instance.index()].block
+                    else {
+                        return ExprKind::Error;
+                    };
                     return match self.child_port(child, field, &[LocalKind::Output]) {
-                        Some(port) => ExprKind::InstancePort { instance, index, port },
+                        Some(port) => ExprKind::InstancePort {
+                            instance,
+                            index,
+                            port,
+                        },
                         None => ExprKind::Error,
                     };
                 }
             }
         }
         let base = self.expr(base, context);
-        ExprKind::Field { base: Box::new(base), field: field.clone() }
+        ExprKind::Field {
+            base: Box::new(base),
+            field: field.clone(),
+        }
     }
 
-    fn call(&mut self, callee: &Ident, args: &[ast::Arg], span: Span, context: Context) -> ExprKind {
-        if let Some(builtin) = Builtin::from_name(&callee.name).filter(|builtin| *builtin != Builtin::Pi) {
-            if self.lookup_item(context.file, &callee.name).is_none() {
-                self.program.references.push(Reference { span: callee.span, def: Def::Builtin(builtin) });
-                let mut lowered = Vec::new();
-                for arg in args {
-                    if let Some(name) = &arg.name {
-                        self.diagnostics.push(
-                            Diagnostic::new(Code::InvalidArgument, format!("`{}` takes positional arguments", callee.name), name.span, "named argument")
-                                .with_help(format!("remove `{} =`", name.name)),
-                        );
-                    }
-                    lowered.push(self.expr(&arg.value, context));
+    fn call(
+        &mut self,
+        callee: &Ident,
+        args: &[ast::Arg],
+        span: Span,
+        context: Context,
+    ) -> ExprKind {
+        if let Some(builtin) =
+            Builtin::from_name(&callee.name).filter(|builtin| !builtin.is_value())
+            && self.lookup_item(context.file, &callee.name).is_none()
+        {
+            self.program.references.push(Reference {
+                span: callee.span,
+                def: Def::Builtin(builtin),
+            });
+            let mut lowered = Vec::new();
+            for arg in args {
+                if let Some(name) = &arg.name {
+                    self.diagnostics.push(
+                        Diagnostic::new(
+                            Code::InvalidArgument,
+                            format!("`{}` takes positional arguments", callee.name),
+                            name.span,
+                            "named argument",
+                        )
+                        .with_help(format!("remove `{} =`", name.name)),
+                    );
                 }
-                return ExprKind::Call { func: builtin, args: lowered, name_span: callee.span };
+                lowered.push(self.expr(&arg.value, context));
             }
+            return ExprKind::Call {
+                func: builtin,
+                args: lowered,
+                name_span: callee.span,
+            };
         }
         if context.study_model.is_some() {
             // Study-level constructors (solvers, distributions) are checked by name later.
-            let args = args.iter().map(|arg| (arg.name.clone(), self.expr(&arg.value, context))).collect();
-            return ExprKind::Apply { name: callee.clone(), args };
+            let args = args
+                .iter()
+                .map(|arg| (arg.name.clone(), self.expr(&arg.value, context)))
+                .collect();
+            return ExprKind::Apply {
+                name: callee.clone(),
+                args,
+            };
         }
         match self.lookup_item(context.file, &callee.name) {
             Some(ItemRef::Block(block)) => {
-                self.program.references.push(Reference { span: callee.span, def: Def::Item(ItemRef::Block(block)) });
+                self.program.references.push(Reference {
+                    span: callee.span,
+                    def: Def::Item(ItemRef::Block(block)),
+                });
                 self.diagnostics.push(
                     Diagnostic::new(Code::NotABlock, format!("`{}` is a block, instantiated inside an expression", callee.name), span, "instantiation inside an expression")
                         .with_help(format!("instantiate it as a statement, `name = {}(…)`, and use its outputs as `name.port`", callee.name)),
                 );
             }
             Some(item) => {
-                self.program.references.push(Reference { span: callee.span, def: Def::Item(item) });
-                self.diagnostics.push(Diagnostic::new(Code::UnknownFunction, format!("`{}` is not a function", callee.name), callee.span, "not callable"));
+                self.program.references.push(Reference {
+                    span: callee.span,
+                    def: Def::Item(item),
+                });
+                self.diagnostics.push(Diagnostic::new(
+                    Code::UnknownFunction,
+                    format!("`{}` is not a function", callee.name),
+                    callee.span,
+                    "not callable",
+                ));
             }
             None => {
-                let candidates = Builtin::ALL.iter().map(|builtin| builtin.name()).filter(|name| *name != "pi");
-                let mut diagnostic = Diagnostic::new(Code::UnknownFunction, format!("unknown function `{}`", callee.name), callee.span, "no such function or block");
+                let candidates = Builtin::ALL
+                    .iter()
+                    .filter(|builtin| !builtin.is_value())
+                    .map(|builtin| builtin.name());
+                let mut diagnostic = Diagnostic::new(
+                    Code::UnknownFunction,
+                    format!("unknown function `{}`", callee.name),
+                    callee.span,
+                    "no such function or block",
+                );
                 if let Some(close) = closest(&callee.name, candidates) {
                     diagnostic = diagnostic.with_help(format!("did you mean `{close}`?"));
                 }
@@ -859,16 +1379,46 @@ impl<'l> Lowering<'l> {
         }
         steps.reverse();
         let mut current = root;
-        let mut path = SignalPath { root, instances: Vec::new(), signal: None, components: Vec::new(), text: String::new() };
+        let mut path = SignalPath {
+            root,
+            instances: Vec::new(),
+            signal: None,
+            components: Vec::new(),
+            text: String::new(),
+        };
         let mut iter = steps.into_iter().peekable();
         while let Some(step) = iter.next() {
             if path.signal.is_some() {
                 // Components after the signal.
                 let component = match &step.kind {
-                    ast::ExprKind::Field { field, .. } => Expr { kind: ExprKind::Field { base: Box::new(error_expr(span)), field: field.clone() }, span: step.span },
+                    ast::ExprKind::Field { field, .. } => Expr {
+                        kind: ExprKind::Field {
+                            base: Box::new(error_expr(span)),
+                            field: field.clone(),
+                        },
+                        span: step.span,
+                    },
                     ast::ExprKind::Index { indices, .. } => {
-                        let indices = indices.iter().map(|index| self.expr(index, Context { block: None, loop_var: None, ..context })).collect();
-                        Expr { kind: ExprKind::Index { base: Box::new(error_expr(span)), indices }, span: step.span }
+                        let indices = indices
+                            .iter()
+                            .map(|index| {
+                                self.expr(
+                                    index,
+                                    Context {
+                                        block: None,
+                                        loop_var: None,
+                                        ..context
+                                    },
+                                )
+                            })
+                            .collect();
+                        Expr {
+                            kind: ExprKind::Index {
+                                base: Box::new(error_expr(span)),
+                                indices,
+                            },
+                            span: step.span,
+                        }
                     }
                     _ => continue,
                 };
@@ -877,13 +1427,25 @@ impl<'l> Lowering<'l> {
                 continue;
             }
             let ast::ExprKind::Field { field, .. } = &step.kind else {
-                self.diagnostics.push(Diagnostic::new(Code::InvalidPath, "an index must follow an instance array or a signal", step.span, "unexpected index"));
+                self.diagnostics.push(Diagnostic::new(
+                    Code::InvalidPath,
+                    "an index must follow an instance array or a signal",
+                    step.span,
+                    "unexpected index",
+                ));
                 return error_expr(span);
             };
             let block = &self.program.blocks[current.index()];
-            if let Some(instance) = block.instances.iter().position(|instance| instance.name.name == field.name) {
+            if let Some(instance) = block
+                .instances
+                .iter()
+                .position(|instance| instance.name.name == field.name)
+            {
                 let instance_id = InstanceId(instance as u32);
-                self.program.references.push(Reference { span: field.span, def: Def::Instance(current, instance_id) });
+                self.program.references.push(Reference {
+                    span: field.span,
+                    def: Def::Instance(current, instance_id),
+                });
                 let is_array = block.instances[instance].array.is_some();
                 let child = block.instances[instance].block;
                 let mut index = None;
@@ -892,30 +1454,51 @@ impl<'l> Lowering<'l> {
                 }
                 path.text.push_str(&field.name);
                 if is_array {
-                    if let Some(next) = iter.peek() {
-                        if let ast::ExprKind::Index { indices, .. } = &next.kind {
-                            if let Some(first) = indices.first() {
-                                index = Some(self.expr(first, Context { block: None, loop_var: None, ..context }));
-                                path.text.push_str(&component_text(next));
-                            }
-                            iter.next();
+                    if let Some(next) = iter.peek()
+                        && let ast::ExprKind::Index { indices, .. } = &next.kind
+                    {
+                        if let Some(first) = indices.first() {
+                            index = Some(self.expr(
+                                first,
+                                Context {
+                                    block: None,
+                                    loop_var: None,
+                                    ..context
+                                },
+                            ));
+                            path.text.push_str(&component_text(next));
                         }
+                        iter.next();
                     }
                     if index.is_none() {
                         self.diagnostics.push(
-                            Diagnostic::new(Code::InvalidPath, format!("`{}` is an array of instances", field.name), field.span, "needs an index")
-                                .with_help(format!("name one element: `{}[1]`", field.name)),
+                            Diagnostic::new(
+                                Code::InvalidPath,
+                                format!("`{}` is an array of instances", field.name),
+                                field.span,
+                                "needs an index",
+                            )
+                            .with_help(format!("name one element: `{}[1]`", field.name)),
                         );
                         return error_expr(span);
                     }
                 }
-                path.instances.push(PathInstance { parent: current, instance: instance_id, index });
-                let Some(child) = child else { return error_expr(span) };
+                path.instances.push(PathInstance {
+                    parent: current,
+                    instance: instance_id,
+                    index,
+                });
+                let Some(child) = child else {
+                    return error_expr(span);
+                };
                 current = child;
                 continue;
             }
             if let Some(local) = block.find_local(&field.name) {
-                self.program.references.push(Reference { span: field.span, def: Def::Local(current, local) });
+                self.program.references.push(Reference {
+                    span: field.span,
+                    def: Def::Local(current, local),
+                });
                 if !path.text.is_empty() {
                     path.text.push('.');
                 }
@@ -923,17 +1506,38 @@ impl<'l> Lowering<'l> {
                 path.signal = Some((current, local));
                 continue;
             }
-            let mut candidates: Vec<&str> = block.instances.iter().map(|instance| instance.name.name.as_str()).collect();
-            candidates.extend(block.locals.iter().filter(|local| local.kind != LocalKind::LoopVar).map(|local| local.name.name.as_str()));
-            let mut diagnostic = Diagnostic::new(Code::InvalidPath, format!("`{}` has no signal or instance `{}`", block.name.name, field.name), field.span, "not found")
-                .with_label(block.name.span, "block defined here");
+            let mut candidates: Vec<&str> = block
+                .instances
+                .iter()
+                .map(|instance| instance.name.name.as_str())
+                .collect();
+            candidates.extend(
+                block
+                    .locals
+                    .iter()
+                    .filter(|local| local.kind != LocalKind::LoopVar)
+                    .map(|local| local.name.name.as_str()),
+            );
+            let mut diagnostic = Diagnostic::new(
+                Code::InvalidPath,
+                format!(
+                    "`{}` has no signal or instance `{}`",
+                    block.name.name, field.name
+                ),
+                field.span,
+                "not found",
+            )
+            .with_label(block.name.span, "block defined here");
             if let Some(close) = closest(&field.name, candidates.iter().copied()) {
                 diagnostic = diagnostic.with_help(format!("did you mean `{close}`?"));
             }
             self.diagnostics.push(diagnostic);
             return error_expr(span);
         }
-        Expr { kind: ExprKind::Path(path), span }
+        Expr {
+            kind: ExprKind::Path(path),
+            span,
+        }
     }
 
     fn lower_studies(&mut self) {
@@ -942,8 +1546,12 @@ impl<'l> Lowering<'l> {
         let mut study_asts: Vec<(StudyId, FileId, &'l ast::Study)> = Vec::new();
         for (file_id, file) in self.files() {
             for (index, item) in file.items.iter().enumerate() {
-                let ast::Item::Study(study) = item else { continue };
-                let Some(ItemRef::Study(id)) = self.item_ids.get(&(file_id, index)).copied() else { continue };
+                let ast::Item::Study(study) = item else {
+                    continue;
+                };
+                let Some(ItemRef::Study(id)) = self.item_ids.get(&(file_id, index)).copied() else {
+                    continue;
+                };
                 study_asts.push((id, file_id, study));
             }
         }
@@ -955,9 +1563,11 @@ impl<'l> Lowering<'l> {
                 ast::StudyStmt::Setting { key, value, .. } if key.name == "model" => Some(value),
                 _ => None,
             });
-            let block = model.and_then(instantiation).and_then(|(callee, _, _)| match self.program.scopes[file.0 as usize].get(&callee.name) {
-                Some(ItemRef::Block(block)) => Some(block),
-                _ => None,
+            let block = model.and_then(instantiation).and_then(|(callee, _, _)| {
+                match self.program.scopes[file.0 as usize].get(&callee.name) {
+                    Some(ItemRef::Block(block)) => Some(block),
+                    _ => None,
+                }
             });
             models.insert(id, block);
         }
@@ -968,39 +1578,80 @@ impl<'l> Lowering<'l> {
                     .body
                     .iter()
                     .find_map(|stmt| match stmt {
-                        ast::StudyStmt::Setting { key, value, .. } if key.name == "sim" => match &value.kind {
-                            ast::ExprKind::Name(name) => match self.program.scopes[file.0 as usize].get(&name.name) {
-                                Some(ItemRef::Study(sim)) => Some(sim),
+                        ast::StudyStmt::Setting { key, value, .. } if key.name == "sim" => {
+                            match &value.kind {
+                                ast::ExprKind::Name(name) => {
+                                    match self.program.scopes[file.0 as usize].get(&name.name) {
+                                        Some(ItemRef::Study(sim)) => Some(sim),
+                                        _ => None,
+                                    }
+                                }
                                 _ => None,
-                            },
-                            _ => None,
-                        },
+                            }
+                        }
                         _ => None,
                     })
                     .and_then(|sim| models.get(&sim).copied().flatten()),
             };
-            let context = Context { file, block: None, loop_var: None, study_model: Some(model) };
+            let context = Context {
+                file,
+                block: None,
+                loop_var: None,
+                study_model: Some(model),
+            };
             let mut stmts = Vec::new();
             for stmt in &study.body {
                 let lowered = match stmt {
-                    ast::StudyStmt::Setting { key, value, span } if key.name == "model" && study.kind == StudyKind::Sim => {
+                    ast::StudyStmt::Setting { key, value, span }
+                        if key.name == "model" && study.kind == StudyKind::Sim =>
+                    {
                         let value = self.model(value, context);
-                        StudyStmt::Setting { key: key.clone(), value, span: *span }
+                        StudyStmt::Setting {
+                            key: key.clone(),
+                            value,
+                            span: *span,
+                        }
                     }
-                    ast::StudyStmt::Setting { key, value, span } => StudyStmt::Setting { key: key.clone(), value: self.expr(value, context), span: *span },
-                    ast::StudyStmt::When { key, cond, span } => StudyStmt::When { key: key.clone(), cond: self.expr(cond, context), span: *span },
-                    ast::StudyStmt::Directive { key, entries, every, span } => StudyStmt::Directive {
+                    ast::StudyStmt::Setting { key, value, span } => StudyStmt::Setting {
+                        key: key.clone(),
+                        value: self.expr(value, context),
+                        span: *span,
+                    },
+                    ast::StudyStmt::When { key, cond, span } => StudyStmt::When {
+                        key: key.clone(),
+                        cond: self.expr(cond, context),
+                        span: *span,
+                    },
+                    ast::StudyStmt::Directive {
+                        key,
+                        entries,
+                        every,
+                        span,
+                    } => StudyStmt::Directive {
                         key: key.clone(),
                         entries: entries
                             .iter()
-                            .map(|entry| LogEntry { path: self.expr(&entry.path, context), alias: entry.alias.clone(), unit: entry.unit.clone(), span: entry.span })
+                            .map(|entry| LogEntry {
+                                path: self.expr(&entry.path, context),
+                                alias: entry.alias.clone(),
+                                unit: entry.unit.clone(),
+                                span: entry.span,
+                            })
                             .collect(),
                         every: every.as_ref().map(|every| self.expr(every, context)),
                         span: *span,
                     },
-                    ast::StudyStmt::Vary { key, target, dist, span } => {
-                        StudyStmt::Vary { key: key.clone(), target: self.expr(target, context), dist: self.expr(dist, context), span: *span }
-                    }
+                    ast::StudyStmt::Vary {
+                        key,
+                        target,
+                        dist,
+                        span,
+                    } => StudyStmt::Vary {
+                        key: key.clone(),
+                        target: self.expr(target, context),
+                        dist: self.expr(dist, context),
+                        span: *span,
+                    },
                     ast::StudyStmt::Error(_) => continue,
                 };
                 stmts.push(lowered);
@@ -1014,7 +1665,13 @@ impl<'l> Lowering<'l> {
         let span = value.span;
         let Some((callee, args, None)) = instantiation(value) else {
             self.diagnostics.push(
-                Diagnostic::new(Code::NotABlock, "the model must instantiate a block", span, "not an instantiation").with_help("write `model = Block(param = value, …)`"),
+                Diagnostic::new(
+                    Code::NotABlock,
+                    "the model must instantiate a block",
+                    span,
+                    "not an instantiation",
+                )
+                .with_help("write `model = Block(param = value, …)`"),
             );
             return error_expr(span);
         };
@@ -1025,18 +1682,32 @@ impl<'l> Lowering<'l> {
                 .filter(|(_, item)| matches!(item, ItemRef::Block(_)))
                 .map(|(name, _)| name.clone())
                 .collect();
-            let mut diagnostic = Diagnostic::new(Code::NotABlock, format!("no block `{}` in scope", callee.name), callee.span, "not a block");
+            let mut diagnostic = Diagnostic::new(
+                Code::NotABlock,
+                format!("no block `{}` in scope", callee.name),
+                callee.span,
+                "not a block",
+            );
             if let Some(close) = closest(&callee.name, candidates.iter().map(String::as_str)) {
                 diagnostic = diagnostic.with_help(format!("did you mean `{close}`?"));
             }
             self.diagnostics.push(diagnostic);
             return error_expr(span);
         };
-        self.program.references.push(Reference { span: callee.span, def: Def::Item(ItemRef::Block(block)) });
-        let arg_context = Context { study_model: Some(None), ..context };
+        self.program.references.push(Reference {
+            span: callee.span,
+            def: Def::Item(ItemRef::Block(block)),
+        });
+        let arg_context = Context {
+            study_model: Some(None),
+            ..context
+        };
         let args = self.instance_args(block, args, arg_context);
         let instance = Instance {
-            name: Ident { name: "model".to_string(), span },
+            name: Ident {
+                name: "model".to_string(),
+                span,
+            },
             doc: ast::Doc::default(),
             block: Some(block),
             block_name: callee.clone(),
@@ -1044,12 +1715,22 @@ impl<'l> Lowering<'l> {
             array: None,
             span,
         };
-        Expr { kind: ExprKind::Model(Box::new(instance)), span }
+        Expr {
+            kind: ExprKind::Model(Box::new(instance)),
+            span,
+        }
     }
 }
 
 /// `Block(args)` or `[Block(args) for var in iter]`.
-fn instantiation(value: &ast::Expr) -> Option<(&Ident, &[ast::Arg], Option<(&Ident, &ast::Expr)>)> {
+/// The parts of an instantiation: block name, arguments, comprehension (variable, iterator).
+type Instantiation<'a> = (
+    &'a Ident,
+    &'a [ast::Arg],
+    Option<(&'a Ident, &'a ast::Expr)>,
+);
+
+fn instantiation(value: &ast::Expr) -> Option<Instantiation<'_>> {
     match &value.kind {
         ast::ExprKind::Call { callee, args } => Some((callee, args, None)),
         ast::ExprKind::Comprehension { body, var, iter } => match &body.kind {
@@ -1064,7 +1745,9 @@ fn instantiation(value: &ast::Expr) -> Option<(&Ident, &[ast::Arg], Option<(&Ide
 fn path_root_is_model(expr: &ast::Expr) -> bool {
     match &expr.kind {
         ast::ExprKind::Name(name) => name.name == "model",
-        ast::ExprKind::Field { base, .. } | ast::ExprKind::Index { base, .. } => path_root_is_model(base),
+        ast::ExprKind::Field { base, .. } | ast::ExprKind::Index { base, .. } => {
+            path_root_is_model(base)
+        }
         ast::ExprKind::Paren(inner) => path_root_is_model(inner),
         _ => false,
     }
@@ -1088,5 +1771,8 @@ fn component_text(step: &ast::Expr) -> String {
 }
 
 fn error_expr(span: Span) -> Expr {
-    Expr { kind: ExprKind::Error, span }
+    Expr {
+        kind: ExprKind::Error,
+        span,
+    }
 }

@@ -6,7 +6,10 @@ pub const MODULES: &[(&str, &str)] = &[("core", include_str!("../../stdlib/core.
 
 /// The source of a library module.
 pub fn module(name: &str) -> Option<&'static str> {
-    MODULES.iter().find(|(module, _)| *module == name).map(|(_, text)| *text)
+    MODULES
+        .iter()
+        .find(|(module, _)| *module == name)
+        .map(|(_, text)| *text)
 }
 
 /// The names of every module.

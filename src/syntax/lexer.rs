@@ -188,15 +188,48 @@ pub struct Lexed {
 }
 
 const KEYWORDS: &[&str] = &[
-    "use", "const", "block", "native", "param", "in", "out", "let", "state", "der", "sim",
-    "dispersion", "if", "then", "else", "and", "or", "not", "true", "false", "for", "when",
-    "every", "as", "from",
+    "use",
+    "const",
+    "block",
+    "native",
+    "param",
+    "in",
+    "out",
+    "let",
+    "state",
+    "der",
+    "sim",
+    "dispersion",
+    "if",
+    "then",
+    "else",
+    "and",
+    "or",
+    "not",
+    "true",
+    "false",
+    "for",
+    "when",
+    "every",
+    "as",
+    "from",
 ];
 
 /// Keywords that can only begin an item or a statement: seeing one inside brackets means a
 /// bracket was left open, and the lexer closes the statement there so recovery can go on.
-const STATEMENT_KEYWORDS: &[&str] =
-    &["use", "const", "block", "native", "param", "out", "let", "state", "der", "sim", "dispersion"];
+const STATEMENT_KEYWORDS: &[&str] = &[
+    "use",
+    "const",
+    "block",
+    "native",
+    "param",
+    "out",
+    "let",
+    "state",
+    "der",
+    "sim",
+    "dispersion",
+];
 
 /// True for words the grammar reserves.
 pub fn is_keyword(word: &str) -> bool {
@@ -252,7 +285,11 @@ pub fn lex(file: FileId, text: &str) -> Lexed {
             Ok(Raw::LineComment) | Ok(Raw::BlockComment) => {
                 comments.push(Span::new(file, range.start, range.end))
             }
-            _ => raw_tokens.push(RawToken { kind, start: range.start, end: range.end }),
+            _ => raw_tokens.push(RawToken {
+                kind,
+                start: range.start,
+                end: range.end,
+            }),
         }
     }
     let mut shaper = Shaper::new(file, text, raw_tokens);
@@ -346,9 +383,31 @@ impl<'t> Shaper<'t> {
         };
         let continues_before = matches!(
             next,
-            "then" | "else" | "and" | "or" | "+" | "-" | "*" | "/" | "^" | "==" | "!=" | "<"
-                | "<=" | ">" | ">=" | "." | ".." | "~" | "every" | "as" | "from" | "}" | ")"
-                | "]" | ","
+            "then"
+                | "else"
+                | "and"
+                | "or"
+                | "+"
+                | "-"
+                | "*"
+                | "/"
+                | "^"
+                | "=="
+                | "!="
+                | "<"
+                | "<="
+                | ">"
+                | ">="
+                | "."
+                | ".."
+                | "~"
+                | "every"
+                | "as"
+                | "from"
+                | "}"
+                | ")"
+                | "]"
+                | ","
         );
         !(continues_after || continues_before)
     }
@@ -359,11 +418,11 @@ impl<'t> Shaper<'t> {
             Tok::Ident(_) | Tok::Number(..) | Tok::Str(_) | Tok::Unit(_) => "<operand>",
             _ => "",
         };
-        if let Some(offset) = self.pending_newline.take() {
-            if self.newline_ends_statement(text) {
-                self.out.push((offset, Tok::Sep, offset + 1));
-                self.ifs = 0;
-            }
+        if let Some(offset) = self.pending_newline.take()
+            && self.newline_ends_statement(text)
+        {
+            self.out.push((offset, Tok::Sep, offset + 1));
+            self.ifs = 0;
         }
         if matches!(tok, Tok::Sep) {
             self.ifs = 0;
@@ -373,7 +432,8 @@ impl<'t> Shaper<'t> {
 
     fn report(&mut self, code: Code, message: &str, start: usize, end: usize, label: &str) {
         let span = self.span(start, end);
-        self.diagnostics.push(Diagnostic::new(code, message, span, label));
+        self.diagnostics
+            .push(Diagnostic::new(code, message, span, label));
     }
 
     fn run(&mut self) {
@@ -425,16 +485,20 @@ impl<'t> Shaper<'t> {
                 "this `/*` is never closed".to_string(),
             ),
         };
-        let end = if error == LexError::UnterminatedComment { token.start + 2 } else { token.end };
+        let end = if error == LexError::UnterminatedComment {
+            token.start + 2
+        } else {
+            token.end
+        };
         self.report(code, message, token.start, end, &label);
         // Invalid characters stay in the stream as one `Error` token so the parser recovers
         // around them; several in a row make one token.
         if error == LexError::Invalid {
-            if let Some((_, Tok::Error, last_end)) = self.out.last_mut() {
-                if *last_end == token.start {
-                    *last_end = token.end;
-                    return;
-                }
+            if let Some((_, Tok::Error, last_end)) = self.out.last_mut()
+                && *last_end == token.start
+            {
+                *last_end = token.end;
+                return;
             }
             self.push(token.start, Tok::Error, token.end);
         } else if error == LexError::UnterminatedString {
@@ -474,10 +538,10 @@ impl<'t> Shaper<'t> {
     fn significant(&mut self, kind: Raw, token: RawToken) {
         let text = self.slice(&token);
         // A doc comment must be followed by something it documents.
-        if matches!(kind, Raw::RBrace) {
-            if let Some((start, Tok::Doc(_), end)) = self.out.last().cloned() {
-                self.dangling_doc(start, end);
-            }
+        if matches!(kind, Raw::RBrace)
+            && let Some((start, Tok::Doc(_), end)) = self.out.last().cloned()
+        {
+            self.dangling_doc(start, end);
         }
         if kind == Raw::Ident && STATEMENT_KEYWORDS.contains(&text) && self.depth() > 0 {
             // An unclosed bracket: end the statement here so the parser can recover.
@@ -547,7 +611,10 @@ impl<'t> Shaper<'t> {
         // `2 m/s`, `[1, 2] m`, `f(x) kg`: a name right after a literal or a closing bracket is
         // the start of a unit.
         if self.pending_newline.is_none()
-            && matches!(self.last_out(), Some(Tok::Number(..)) | Some(Tok::Punct(")" | "]")))
+            && matches!(
+                self.last_out(),
+                Some(Tok::Number(..)) | Some(Tok::Punct(")" | "]"))
+            )
         {
             self.position -= 1;
             if let Some(unit) = self.unit(false) {
@@ -575,21 +642,35 @@ impl<'t> Shaper<'t> {
         let digits: String = text.chars().filter(|c| *c != '_').collect();
         let value = digits.parse::<f64>().unwrap_or(f64::INFINITY);
         if !value.is_finite() {
-            self.report(Code::InvalidNumber, "number out of range", token.start, token.end, "this is not a finite number");
+            self.report(
+                Code::InvalidNumber,
+                "number out of range",
+                token.start,
+                token.end,
+                "this is not a finite number",
+            );
         }
         self.operand_token();
         let value = if value.is_finite() { value } else { 0.0 };
-        self.push(token.start, Tok::Number(NumberLit { value, integer: kind == Raw::Integer }), token.end);
+        self.push(
+            token.start,
+            Tok::Number(NumberLit {
+                value,
+                integer: kind == Raw::Integer,
+            }),
+            token.end,
+        );
     }
 
     fn punct(&mut self, kind: Raw, punct: &'static str, token: RawToken) {
         let operand_before = self.last_is_operand_end();
         match kind {
             Raw::LParen | Raw::LBracket => {
-                if kind == Raw::LBracket && operand_before {
-                    if let Some(run) = self.postfix_runs.last_mut() {
-                        *run += 1;
-                    }
+                if kind == Raw::LBracket
+                    && operand_before
+                    && let Some(run) = self.postfix_runs.last_mut()
+                {
+                    *run += 1;
                 }
                 self.prefix_run = 0;
                 self.push(token.start, Tok::Punct(punct), token.end);
@@ -651,11 +732,19 @@ impl<'t> Shaper<'t> {
         let mut cut = self.out.len();
         while cut > 0 {
             match &self.out[cut - 1].1 {
-                Tok::Sep | Tok::Punct("=" | "{" | "}" | "," | ":" | "when" | "~") if self.depth_at(cut) == 0 => break,
+                Tok::Sep | Tok::Punct("=" | "{" | "}" | "," | ":" | "when" | "~")
+                    if self.depth_at(cut) == 0 =>
+                {
+                    break;
+                }
                 _ => cut -= 1,
             }
         }
-        let poison_start = self.out.get(cut).map(|(start, _, _)| *start).unwrap_or(start);
+        let poison_start = self
+            .out
+            .get(cut)
+            .map(|(start, _, _)| *start)
+            .unwrap_or(start);
         self.out.truncate(cut);
         let mut depth = 0usize;
         let mut poison_end = end;
@@ -677,7 +766,8 @@ impl<'t> Shaper<'t> {
         }
         self.ifs = 0;
         self.prefix_run = 0;
-        self.out.push((poison_start, Tok::Poison, poison_end.max(poison_start)));
+        self.out
+            .push((poison_start, Tok::Poison, poison_end.max(poison_start)));
     }
 
     /// Bracket depth just before output token `index` (recomputed; only used on the rare
@@ -722,13 +812,20 @@ impl<'t> Shaper<'t> {
     /// (tried, and given up if they are not units) take part.
     fn unit(&mut self, in_type: bool) -> Option<UnitExpr> {
         let start_position = self.position;
-        let mut parser = UnitParser { shaper: self, in_type, errors: Vec::new() };
+        let mut parser = UnitParser {
+            shaper: self,
+            in_type,
+            errors: Vec::new(),
+        };
         let parsed = parser.product();
         let errors = std::mem::take(&mut parser.errors);
         match parsed {
             Some((factors, start, end)) => {
                 self.diagnostics.extend(errors);
-                Some(UnitExpr { factors, span: self.span(start, end) })
+                Some(UnitExpr {
+                    factors,
+                    span: self.span(start, end),
+                })
             }
             None => {
                 self.position = start_position;
@@ -755,16 +852,20 @@ impl UnitParser<'_, '_> {
     fn error(&mut self, start: usize, end: usize, label: &str) {
         let span = self.shaper.span(start, end);
         self.errors.push(
-            Diagnostic::new(Code::InvalidUnitSyntax, "invalid unit expression", span, label)
-                .with_help("units look like `m/s^2`, `kg*m^2`, `m^(1/2)` or `s^-1`"),
+            Diagnostic::new(
+                Code::InvalidUnitSyntax,
+                "invalid unit expression",
+                span,
+                label,
+            )
+            .with_help("units look like `m/s^2`, `kg*m^2`, `m^(1/2)` or `s^-1`"),
         );
     }
 
     /// product := power (('*' | '/') power)*
     fn product(&mut self) -> Option<Factors> {
         let (mut factors, start, mut end) = self.power()?;
-        loop {
-            let Some(op) = self.peek(0) else { break };
+        while let Some(op) = self.peek(0) {
             let divide = match op.kind {
                 Ok(Raw::Star) => false,
                 Ok(Raw::Slash) => true,
@@ -819,7 +920,11 @@ impl UnitParser<'_, '_> {
                 }
                 None => {
                     if self.in_type {
-                        self.error(caret.start, caret.end, "`^` must be followed by an integer or `(p/q)`");
+                        self.error(
+                            caret.start,
+                            caret.end,
+                            "`^` must be followed by an integer or `(p/q)`",
+                        );
                     } else {
                         // `2 m^x`: leave `^` to the expression grammar (a checked power).
                         self.shaper.position -= 1;
@@ -840,14 +945,27 @@ impl UnitParser<'_, '_> {
                     return None;
                 }
                 self.shaper.position += 1;
-                let name = Ident { name: text.to_string(), span: self.shaper.span(token.start, token.end) };
-                Some((vec![UnitFactor { name, exp_num: 1, exp_den: 1 }], token.start, token.end))
+                let name = Ident {
+                    name: text.to_string(),
+                    span: self.shaper.span(token.start, token.end),
+                };
+                Some((
+                    vec![UnitFactor {
+                        name,
+                        exp_num: 1,
+                        exp_den: 1,
+                    }],
+                    token.start,
+                    token.end,
+                ))
             }
             Ok(Raw::Integer) if self.in_type && self.shaper.slice(&token) == "1" => {
                 self.shaper.position += 1;
                 Some((Vec::new(), token.start, token.end))
             }
-            Ok(Raw::LParen) if self.in_type || self.shaper.position > 0 && self.after_operator() => {
+            Ok(Raw::LParen)
+                if self.in_type || self.shaper.position > 0 && self.after_operator() =>
+            {
                 let saved = self.shaper.position;
                 self.shaper.position += 1;
                 let inner = self.product();
@@ -868,7 +986,10 @@ impl UnitParser<'_, '_> {
 
     fn after_operator(&self) -> bool {
         matches!(
-            self.shaper.raw.get(self.shaper.position.wrapping_sub(1)).map(|token| token.kind),
+            self.shaper
+                .raw
+                .get(self.shaper.position.wrapping_sub(1))
+                .map(|token| token.kind),
             Some(Ok(Raw::Star | Raw::Slash))
         )
     }
@@ -914,7 +1035,12 @@ impl UnitParser<'_, '_> {
         if token.kind != Ok(Raw::Integer) {
             return None;
         }
-        let text: String = self.shaper.slice(&token).chars().filter(|c| *c != '_').collect();
+        let text: String = self
+            .shaper
+            .slice(&token)
+            .chars()
+            .filter(|c| *c != '_')
+            .collect();
         match text.parse::<i64>() {
             Ok(value) if value <= 1_000_000 => Some(value),
             _ => {
@@ -937,7 +1063,10 @@ fn reduce(num: i64, den: i64) -> (i64, i64) {
 /// The text of a doc comment line without its marker and one leading space.
 fn doc_line(text: &str, marker: usize) -> String {
     let body = text.get(marker..).unwrap_or("");
-    body.strip_prefix(' ').unwrap_or(body).trim_end().to_string()
+    body.strip_prefix(' ')
+        .unwrap_or(body)
+        .trim_end()
+        .to_string()
 }
 
 /// Process the escapes of a string literal (`\"`, `\\`, `\n`, `\t`); the quotes are removed.

@@ -29,7 +29,11 @@ pub fn parse(file: FileId, text: &str) -> Parsed {
     let items = parser::parse_tokens(file, lexed.tokens, text.len(), &mut diagnostics);
     diagnostics.sort_by_key(|diagnostic| (diagnostic.span().start, diagnostic.span().end));
     Parsed {
-        file: ast::File { doc: lexed.module_doc, items, span: Span::new(file, 0, text.len()) },
+        file: ast::File {
+            doc: lexed.module_doc,
+            items,
+            span: Span::new(file, 0, text.len()),
+        },
         comments: lexed.comments,
         diagnostics,
     }

@@ -7,7 +7,13 @@ use super::lexer::Tok;
 use crate::base::{Code, Diagnostic, FileId, Span};
 
 lalrpop_mod!(
-    #[allow(clippy::all, clippy::pedantic, unused_parens, dead_code)] // generated code
+    #[allow(
+        clippy::all,
+        clippy::pedantic,
+        clippy::unwrap_used,
+        unused_parens,
+        dead_code
+    )] // generated code: lalrpop's output is not ours to lint
     grammar,
     "/blk.rs"
 );
@@ -20,7 +26,8 @@ pub fn parse_tokens(
     diagnostics: &mut Vec<Diagnostic>,
 ) -> Vec<ast::Item> {
     let mut recovered: Vec<ErrorRecovery<usize, Tok, ()>> = Vec::new();
-    let result = grammar::FileParser::new().parse(file, &mut recovered, tokens.into_iter().map(Ok::<_, ()>));
+    let result =
+        grammar::FileParser::new().parse(file, &mut recovered, tokens.into_iter().map(Ok::<_, ()>));
     for recovery in recovered {
         push_error(file, recovery.error, end_of_file, diagnostics);
     }
@@ -33,16 +40,29 @@ pub fn parse_tokens(
     }
 }
 
-fn push_error(file: FileId, error: ParseError<usize, Tok, ()>, end_of_file: usize, diagnostics: &mut Vec<Diagnostic>) {
+fn push_error(
+    file: FileId,
+    error: ParseError<usize, Tok, ()>,
+    end_of_file: usize,
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     match error {
-        ParseError::UnrecognizedToken { token: (start, token, end), expected } => {
+        ParseError::UnrecognizedToken {
+            token: (start, token, end),
+            expected,
+        } => {
             // Invalid characters and poisoned statements were reported by the lexer.
             if matches!(token, Tok::Error | Tok::Poison) {
                 return;
             }
             let found = describe(&token);
             let span = Span::new(file, start, end);
-            let mut diagnostic = Diagnostic::new(Code::UnexpectedToken, format!("unexpected {found}"), span, format!("unexpected {found}"));
+            let mut diagnostic = Diagnostic::new(
+                Code::UnexpectedToken,
+                format!("unexpected {found}"),
+                span,
+                format!("unexpected {found}"),
+            );
             if let Some(help) = expected_help(&expected) {
                 diagnostic = diagnostic.with_help(help);
             }
@@ -50,18 +70,35 @@ fn push_error(file: FileId, error: ParseError<usize, Tok, ()>, end_of_file: usiz
         }
         ParseError::UnrecognizedEof { location, expected } => {
             let span = Span::new(file, location.min(end_of_file), end_of_file);
-            let mut diagnostic = Diagnostic::new(Code::UnexpectedEof, "unexpected end of file", span, "the file ends here");
+            let mut diagnostic = Diagnostic::new(
+                Code::UnexpectedEof,
+                "unexpected end of file",
+                span,
+                "the file ends here",
+            );
             if let Some(help) = expected_help(&expected) {
                 diagnostic = diagnostic.with_help(help);
             }
             diagnostics.push(diagnostic);
         }
-        ParseError::ExtraToken { token: (start, token, end) } => {
+        ParseError::ExtraToken {
+            token: (start, token, end),
+        } => {
             let found = describe(&token);
-            diagnostics.push(Diagnostic::new(Code::UnexpectedToken, format!("unexpected {found}"), Span::new(file, start, end), "nothing may follow here"));
+            diagnostics.push(Diagnostic::new(
+                Code::UnexpectedToken,
+                format!("unexpected {found}"),
+                Span::new(file, start, end),
+                "nothing may follow here",
+            ));
         }
         ParseError::InvalidToken { location } => {
-            diagnostics.push(Diagnostic::new(Code::InvalidToken, "invalid token", Span::new(file, location, location), "here"));
+            diagnostics.push(Diagnostic::new(
+                Code::InvalidToken,
+                "invalid token",
+                Span::new(file, location, location),
+                "here",
+            ));
         }
         ParseError::User { .. } => {}
     }

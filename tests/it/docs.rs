@@ -32,8 +32,14 @@ fn language_reference_examples() {
         if expect_error {
             assert!(analysis.has_errors(), "{name}: expected an error");
         } else {
-            assert!(analysis.diagnostics.is_empty(), "{name}: expected no diagnostics:\n{rendered}");
+            assert!(
+                analysis.diagnostics.is_empty(),
+                "{name}: expected no diagnostics:\n{rendered}"
+            );
         }
     }
-    assert!(examples >= 8, "found only {examples} examples in docs/language.md");
+    assert!(
+        examples >= 8,
+        "found only {examples} examples in docs/language.md"
+    );
 }

@@ -31,18 +31,29 @@ fn fixtures() {
         }
     }
     assert!(failures.is_empty(), "failing fixtures: {failures:#?}");
-    assert!(count >= 60, "only {count} fixtures; the suite promises at least 60");
-    let missing: Vec<&str> = Code::ALL.iter().map(|code| code.as_str()).filter(|code| !seen.contains(code) && !UNREACHABLE_FROM_FIXTURES.contains(code)).collect();
+    assert!(
+        count >= 60,
+        "only {count} fixtures; the suite promises at least 60"
+    );
+    let missing: Vec<&str> = Code::ALL
+        .iter()
+        .map(|code| code.as_str())
+        .filter(|code| !seen.contains(code) && !UNREACHABLE_FROM_FIXTURES.contains(code))
+        .collect();
     assert!(missing.is_empty(), "codes no fixture shows: {missing:?}");
 }
 
 fn collect(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     for entry in entries.flatten() {
         let path = entry.path();
         if path.is_dir() {
             collect(&path, out);
-        } else if path.extension().is_some_and(|ext| ext == "blk") && !path.to_string_lossy().ends_with(".part.blk") {
+        } else if path.extension().is_some_and(|ext| ext == "blk")
+            && !path.to_string_lossy().ends_with(".part.blk")
+        {
             out.push(path);
         }
     }
@@ -52,16 +63,32 @@ fn collect(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
 fn check_fixture(path: &Path) -> Vec<&'static str> {
     let relative = relative_path(path);
     let analysis = front::analyze(&DiskLoader, &[RootSource::Path(relative.clone())]);
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or_default()
+        .to_string();
     let errors = analysis.diagnostics.iter().filter(|d| d.is_error()).count();
     if stem.ends_with("_ok") {
-        assert!(analysis.diagnostics.is_empty(), "{}: expected no diagnostics, got:\n{}", relative.display(), render_human(analysis.sources(), &analysis.diagnostics, 80));
+        assert!(
+            analysis.diagnostics.is_empty(),
+            "{}: expected no diagnostics, got:\n{}",
+            relative.display(),
+            render_human(analysis.sources(), &analysis.diagnostics, 80)
+        );
     } else if stem.ends_with("_err") {
         assert!(errors > 0, "{}: expected an error", relative.display());
     } else if stem.ends_with("_warn") {
-        assert!(errors == 0 && !analysis.diagnostics.is_empty(), "{}: expected warnings only", relative.display());
+        assert!(
+            errors == 0 && !analysis.diagnostics.is_empty(),
+            "{}: expected warnings only",
+            relative.display()
+        );
     } else {
-        panic!("{}: a fixture name ends in _ok, _err or _warn", relative.display());
+        panic!(
+            "{}: a fixture name ends in _ok, _err or _warn",
+            relative.display()
+        );
     }
     check_diagnostic_spans(analysis.sources(), &analysis.diagnostics);
     for (id, file) in analysis.loaded.files.iter().enumerate() {
@@ -69,14 +96,24 @@ fn check_fixture(path: &Path) -> Vec<&'static str> {
     }
     let source = std::fs::read_to_string(path).unwrap_or_default();
     let rendered = render_human(analysis.sources(), &analysis.diagnostics, 80);
-    let codes: Vec<&'static str> = analysis.diagnostics.iter().map(|d| d.code.as_str()).collect();
+    let codes: Vec<&'static str> = analysis
+        .diagnostics
+        .iter()
+        .map(|d| d.code.as_str())
+        .collect();
     let mut settings = insta::Settings::clone_current();
     settings.set_snapshot_path(path.parent().unwrap_or(Path::new(".")));
     settings.set_prepend_module_to_snapshot(false);
     settings.set_input_file(path);
     settings.set_omit_expression(true);
     settings.bind(|| {
-        insta::assert_snapshot!(stem.as_str(), format!("SOURCE\n{source}\nCODES {}\n\nDIAGNOSTICS\n{rendered}", codes.join(" ")));
+        insta::assert_snapshot!(
+            stem.as_str(),
+            format!(
+                "SOURCE\n{source}\nCODES {}\n\nDIAGNOSTICS\n{rendered}",
+                codes.join(" ")
+            )
+        );
     });
     codes
 }
@@ -89,23 +126,53 @@ const UNREACHABLE_FROM_FIXTURES: &[&str] = &[
 
 fn relative_path(path: &Path) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    path.strip_prefix(root).map(Path::to_path_buf).unwrap_or_else(|_| path.to_path_buf())
+    path.strip_prefix(root)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|_| path.to_path_buf())
 }
 
 fn check_span(sources: &SourceMap, span: Span, what: &str) {
-    let file = sources.get(span.file).unwrap_or_else(|| panic!("{what}: span in unknown file {:?}", span.file));
+    let file = sources
+        .get(span.file)
+        .unwrap_or_else(|| panic!("{what}: span in unknown file {:?}", span.file));
     assert!(span.start <= span.end, "{what}: span {span:?} is reversed");
-    assert!((span.end as usize) <= file.text.len(), "{what}: span {span:?} ends past the file ({} bytes)", file.text.len());
-    assert!(file.text.is_char_boundary(span.start as usize) && file.text.is_char_boundary(span.end as usize), "{what}: span {span:?} splits a character");
+    assert!(
+        (span.end as usize) <= file.text.len(),
+        "{what}: span {span:?} ends past the file ({} bytes)",
+        file.text.len()
+    );
+    assert!(
+        file.text.is_char_boundary(span.start as usize)
+            && file.text.is_char_boundary(span.end as usize),
+        "{what}: span {span:?} splits a character"
+    );
 }
 
 /// Every label lies inside its file, on character boundaries; exactly one is primary.
 pub fn check_diagnostic_spans(sources: &SourceMap, diagnostics: &[Diagnostic]) {
     for diagnostic in diagnostics {
-        assert!(!diagnostic.message.is_empty(), "{}: empty message", diagnostic.code.as_str());
-        assert_eq!(diagnostic.labels.iter().filter(|label| label.primary).count(), 1, "{}: {} must have one primary label", diagnostic.code.as_str(), diagnostic.message);
+        assert!(
+            !diagnostic.message.is_empty(),
+            "{}: empty message",
+            diagnostic.code.as_str()
+        );
+        assert_eq!(
+            diagnostic
+                .labels
+                .iter()
+                .filter(|label| label.primary)
+                .count(),
+            1,
+            "{}: {} must have one primary label",
+            diagnostic.code.as_str(),
+            diagnostic.message
+        );
         for label in &diagnostic.labels {
-            check_span(sources, label.span, &format!("{} label", diagnostic.code.as_str()));
+            check_span(
+                sources,
+                label.span,
+                &format!("{} label", diagnostic.code.as_str()),
+            );
         }
     }
 }
@@ -117,7 +184,10 @@ pub fn check_tree_spans(sources: &SourceMap, file: FileId, tree: &ast::File) {
     for item in &tree.items {
         let span = item_span(item);
         check_span(sources, span, "item");
-        assert!(span.file == file && tree.span.contains(span), "item {span:?} outside its file");
+        assert!(
+            span.file == file && tree.span.contains(span),
+            "item {span:?} outside its file"
+        );
         assert!(span.start >= last_end, "items overlap at {span:?}");
         last_end = span.end;
         match item {
@@ -125,7 +195,11 @@ pub fn check_tree_spans(sources: &SourceMap, file: FileId, tree: &ast::File) {
                 let mut last = block.span.start;
                 for stmt in &block.body {
                     let span = stmt_span(stmt);
-                    assert!(block.span.contains(span), "statement {span:?} outside block {:?}", block.span);
+                    assert!(
+                        block.span.contains(span),
+                        "statement {span:?} outside block {:?}",
+                        block.span
+                    );
                     assert!(span.start >= last, "statements overlap at {span:?}");
                     last = span.end;
                     stmt_exprs(stmt, |expr| check_expr(expr, span));
@@ -155,7 +229,9 @@ fn item_span(item: &ast::Item) -> Span {
 fn stmt_span(stmt: &ast::Stmt) -> Span {
     match stmt {
         ast::Stmt::Decl(decl) => decl.span,
-        ast::Stmt::Der { span, .. } | ast::Stmt::Assign { span, .. } | ast::Stmt::Error(span) => *span,
+        ast::Stmt::Der { span, .. } | ast::Stmt::Assign { span, .. } | ast::Stmt::Error(span) => {
+            *span
+        }
     }
 }
 
@@ -199,7 +275,11 @@ fn study_exprs(stmt: &ast::StudyStmt, mut visit: impl FnMut(&ast::Expr)) {
 fn check_expr(root: &ast::Expr, parent: Span) {
     let mut stack = vec![(root, parent)];
     while let Some((expr, parent)) = stack.pop() {
-        assert!(parent.contains(expr.span), "expression {:?} outside its parent {parent:?}", expr.span);
+        assert!(
+            parent.contains(expr.span),
+            "expression {:?} outside its parent {parent:?}",
+            expr.span
+        );
         let span = expr.span;
         let mut push = |child| stack.push((child, span));
         match &expr.kind {
@@ -218,7 +298,11 @@ fn check_expr(root: &ast::Expr, parent: Span) {
                 push(first);
                 rest.iter().for_each(|(_, _, operand)| push(operand));
             }
-            ast::ExprKind::If { cond, then, otherwise } => {
+            ast::ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
                 push(cond);
                 push(then);
                 push(otherwise);
