@@ -149,6 +149,8 @@ codes! {
         "A `dispersion` names a `sim` that is not defined in its file or imported.";
     UnknownDistribution = "S005", Error, "unknown distribution",
         "Perturbations are `normal(mean, sd)`, `uniform(low, high)` or `list([v1, v2, …])`; the values carry the unit of the perturbed param.";
+    SettingTwice = "S006", Error, "setting given twice",
+        "A `sim` or `dispersion` gives the same setting twice, or a dispersion varies the same param twice. Keep one.";
     UnusedLet = "W001", Warning, "unused let",
         "A `let` binding that nothing reads: the block computes it for nobody. Remove it, or name it with a leading `_` to keep it for logging.";
     UnusedOutput = "W002", Warning, "unused instance output",
@@ -159,4 +161,6 @@ codes! {
         "A name imported explicitly (`use module::Name`) that nothing in the file uses. Remove it from the `use`.";
     UnusedInput = "W005", Warning, "unused input",
         "An input port of a block that the block's equations never read, so whatever drives it has no effect. Remove it, or name it with a leading `_`.";
+    UnitShadowsName = "W006", Warning, "unit name is also a signal name",
+        "After a number, names are read as units greedily: in `2 m / t`, `t` is the tonne even when the block has a signal `t`. Write `(2 m) / t` to divide by the signal.";
 }

@@ -127,13 +127,7 @@ pub fn call(
     };
     let same_unit = |checker: &mut BlockChecker, a: usize, b: usize| -> bool {
         let (ua, ub) = (types[a].unit.clone(), types[b].unit.clone());
-        checker.expect_unit(
-            &ub,
-            spans[b],
-            &ua,
-            Some(spans[a]),
-            &format!("`{}`", func.name()),
-        )
+        checker.expect_operand_unit(&ub, spans[b], &ua, spans[a], &format!("`{}`", func.name()))
     };
     let pow = |unit: &UnitTerm, num: i64, den: i64| {
         Rational::new(num, den).and_then(|r| unit.checked_pow(r))
@@ -276,10 +270,18 @@ pub fn call(
                 _ => {
                     checker.diagnostics.push(
                         Diagnostic::new(
-                            Code::NotConstant,
+                            if value.is_some() {
+                                Code::InvalidArgument
+                            } else {
+                                Code::NotConstant
+                            },
                             "`eye` needs a constant whole size",
                             spans[0],
-                            "not a constant size",
+                            if value.is_some() {
+                                "not a whole size"
+                            } else {
+                                "not a constant size"
+                            },
                         )
                         .with_help(format!(
                             "write `eye(3)`; sizes go up to {}",

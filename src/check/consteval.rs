@@ -44,14 +44,18 @@ const MAX_DEPTH: usize = 64;
 /// Fold an expression; `None` when it is not constant in this environment (or is invalid,
 /// which the type checker reports).
 pub fn eval(expr: &Expr, env: ConstEnv) -> Option<Value> {
-    eval_at(expr, env, 0)
+    // Fuel bounds the work: constants that use each other twice per level would
+    // otherwise cost exponential time.
+    let mut fuel: u64 = 1_000_000;
+    eval_at(expr, env, 0, &mut fuel)
 }
 
-fn eval_at(expr: &Expr, env: ConstEnv, depth: usize) -> Option<Value> {
+fn eval_at(expr: &Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<Value> {
+    *fuel = fuel.checked_sub(1)?;
     if depth > MAX_DEPTH {
         return None;
     }
-    let recurse = |expr: &Expr| eval_at(expr, env, depth + 1);
+    let mut recurse = |expr: &Expr| eval_at(expr, env, depth + 1, &mut *fuel);
     match &expr.kind {
         ExprKind::Number { value, .. } => Some(Value::Scalar(*value)),
         ExprKind::Bool(value) => Some(Value::Bool(*value)),
@@ -66,6 +70,7 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize) -> Option<Value> {
                     ..env
                 },
                 depth + 1,
+                fuel,
             )
         }
         ExprKind::Local(id) => local_value(*id, env),
@@ -241,4 +246,48 @@ pub fn rational_of(value: f64) -> Option<(i64, i64)> {
         }
     }
     None
+}
+
+/// The number of elements of an instance array, when its iterator is constant without
+/// knowing params (a literal range or vector); `None` when it depends on params.
+pub fn array_length(
+    program: &Program,
+    block: BlockId,
+    array: &crate::resolve::hir::ArraySpec,
+) -> Option<u64> {
+    let env = ConstEnv {
+        program,
+        block: Some(block),
+        locals: None,
+    };
+    match &array.iter.kind {
+        ExprKind::Range { lo, hi } => {
+            let (lo, hi) = (eval(lo, env)?.scalar()?, eval(hi, env)?.scalar()?);
+            if lo.fract() != 0.0 || hi.fract() != 0.0 || !lo.is_finite() || !hi.is_finite() {
+                return None;
+            }
+            Some(if hi < lo {
+                0
+            } else {
+                (hi - lo + 1.0).min(u64::MAX as f64) as u64
+            })
+        }
+        _ => match eval(&array.iter, env)? {
+            Value::Vector(values) => Some(values.len() as u64),
+            _ => None,
+        },
+    }
+}
+
+/// A constant whole index (1-based as written), if the expression folds to one.
+pub fn whole_index(program: &Program, block: Option<BlockId>, expr: &Expr) -> Option<f64> {
+    eval(
+        expr,
+        ConstEnv {
+            program,
+            block,
+            locals: None,
+        },
+    )?
+    .scalar()
 }

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 
 use super::builtins;
 use super::consteval::{self, ConstEnv, Value, rational_of};
-use super::types::{MAX_ELEMENTS, Shape, Ty, read_type, read_unit, show_ty, show_unit};
+use super::types::{MAX_ELEMENTS, Shape, Ty, read_type, show_ty, show_unit};
 use crate::base::{Code, Diagnostic, Span};
 use crate::resolve::Builtin;
 use crate::resolve::hir::*;
@@ -59,6 +59,8 @@ enum LetState {
 pub struct BlockChecker<'c> {
     pub(super) program: &'c Program,
     pub(super) signatures: &'c [Signature],
+    /// Inferred types of constants without a written type (computed once, in order).
+    pub(super) const_types: &'c [Option<Ty>],
     pub(super) block_id: Option<BlockId>,
     pub(super) solver: UnitSolver,
     pub(super) diagnostics: &'c mut Vec<Diagnostic>,
@@ -72,6 +74,10 @@ pub struct BlockChecker<'c> {
     var_origins: HashMap<UnitVar, Span>,
     /// In a study: what paths need.
     pub(super) study: Option<super::study::StudyScope<'c>>,
+    /// While comparing operands, the other side is labelled "this is …".
+    operand_labels: bool,
+    /// Lets are being typed in dependency order: never recurse into a pending one.
+    lets_typed: bool,
 }
 
 impl<'c> BlockChecker<'c> {
@@ -79,6 +85,7 @@ impl<'c> BlockChecker<'c> {
     pub fn new(
         program: &'c Program,
         signatures: &'c [Signature],
+        const_types: &'c [Option<Ty>],
         block_id: Option<BlockId>,
         diagnostics: &'c mut Vec<Diagnostic>,
     ) -> BlockChecker<'c> {
@@ -110,6 +117,7 @@ impl<'c> BlockChecker<'c> {
         let mut checker = BlockChecker {
             program,
             signatures,
+            const_types,
             block_id,
             solver,
             diagnostics,
@@ -119,6 +127,8 @@ impl<'c> BlockChecker<'c> {
             var_names,
             var_origins: HashMap::new(),
             study: None,
+            operand_labels: false,
+            lets_typed: false,
         };
         if let Some(id) = block_id {
             for index in 0..instance_count {
@@ -157,12 +167,40 @@ impl<'c> BlockChecker<'c> {
         let Some(block) = self.block() else {
             return BlockTypes::default();
         };
-        for (index, local) in block.locals.iter().enumerate() {
-            let id = LocalId(index as u32);
-            match local.kind {
-                LocalKind::Let => {
-                    let _ = self.local_type(id);
+        // Lets first, each after the lets it reads, so that typing one never recurses into
+        // another (a chain of 100 000 lets must not exhaust the stack).
+        let lets: Vec<usize> = (0..block.locals.len())
+            .filter(|index| block.locals[*index].kind == LocalKind::Let)
+            .collect();
+        let successors: Vec<Vec<usize>> = block
+            .locals
+            .iter()
+            .map(|local| {
+                let mut next = Vec::new();
+                if let (LocalKind::Let, Some(value)) = (local.kind, &local.value) {
+                    super::constant::reads(value, |read| {
+                        if let ExprKind::Local(id) = read.kind
+                            && block
+                                .locals
+                                .get(id.index())
+                                .is_some_and(|other| other.kind == LocalKind::Let)
+                        {
+                            next.push(id.index());
+                        }
+                    });
                 }
+                next
+            })
+            .collect();
+        self.lets_typed = true;
+        for index in super::dependency_order(&successors) {
+            if lets.binary_search(&index).is_ok() {
+                let _ = self.type_let(LocalId(index as u32));
+            }
+        }
+        for (index, local) in block.locals.iter().enumerate() {
+            match local.kind {
+                LocalKind::Let => {}
                 LocalKind::Param | LocalKind::Input | LocalKind::State => {
                     if local.ty.is_none() {
                         self.diagnostics.push(
@@ -458,8 +496,41 @@ impl<'c> BlockChecker<'c> {
                 if let Some(ty) = self.infer(index) {
                     self.expect_ty(&ty, index.span, &Ty::number(), None, "instance index");
                 }
+                let length = inst.array.as_ref().and_then(|array| consteval::array_length(self.program, self.block_id?, array));
+                self.check_element_index(index, length, &inst.name.name);
             }
             (false, None) => {}
+        }
+    }
+
+    /// An index into an array of `length` elements (if known) must be a constant whole
+    /// number in 1..=length.
+    pub(super) fn check_element_index(&mut self, index: &Expr, length: Option<u64>, what: &str) {
+        let constant = self
+            .block()
+            .is_none_or(|block| super::constant::is_constant(self.program, block, index));
+        if !constant {
+            self.not_constant(index.span, "an index");
+            return;
+        }
+        let Some(value) = consteval::whole_index(self.program, self.block_id, index) else {
+            return;
+        };
+        let upper = length.map(|n| n as f64).unwrap_or(f64::INFINITY);
+        if value.fract() != 0.0 || value < 1.0 || value > upper {
+            let range = match length {
+                Some(n) => format!("1..{n}"),
+                None => "1..".to_string(),
+            };
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::IndexOutOfRange,
+                    format!("index {value} out of range {range} of `{what}`"),
+                    index.span,
+                    "out of range",
+                )
+                .with_help("indices start at 1 and must be whole numbers"),
+            );
         }
     }
 
@@ -480,6 +551,20 @@ impl<'c> BlockChecker<'c> {
 
     /// The type of a local (lets inferred on first use).
     pub fn local_type(&mut self, id: LocalId) -> Option<Ty> {
+        let index = id.index();
+        match self.let_states.get(index).copied() {
+            // Lets are typed in dependency order; one still pending here is on a cycle (an
+            // algebraic loop, reported by the loop check).
+            Some(LetState::Pending) if self.lets_typed => None,
+            Some(LetState::Pending) => self.type_let(id),
+            // A let that depends on itself: an algebraic loop, reported by the loop check.
+            Some(LetState::InProgress) => None,
+            _ => self.locals.get(index).cloned().flatten(),
+        }
+    }
+
+    /// Type a pending let from its value (and its written type, if any).
+    fn type_let(&mut self, id: LocalId) -> Option<Ty> {
         let index = id.index();
         match self.let_states.get(index).copied() {
             Some(LetState::Pending) => {
@@ -614,8 +699,16 @@ impl<'c> BlockChecker<'c> {
                 let hint = unit_hint(&found_resolved, &expected_resolved, &names);
                 let diagnostic = if let Some((var, origin)) = origins.first() {
                     let name = names(*var);
-                    Diagnostic::new(Code::InconsistentGeneric, format!("inconsistent unit for {name}: {found_text} here, {expected_text} elsewhere"), span, format!("used as {found_text} here"))
-                        .with_label(*origin, format!("{name} became {} here", show_unit(&self.solver.resolve(&UnitTerm::var(*var)), &names)))
+                    // The side that does not mention the variable is the new demand; the
+                    // variable's current unit comes from its first use.
+                    let earlier = show_unit(&self.solver.resolve(&UnitTerm::var(*var)), &names);
+                    let here = if found.mentions(*var) {
+                        expected_text.clone()
+                    } else {
+                        found_text.clone()
+                    };
+                    Diagnostic::new(Code::InconsistentGeneric, format!("inconsistent unit for {name}: {here} here, {earlier} elsewhere"), span, format!("needs {name} to be {here}"))
+                        .with_label(*origin, format!("{name} became {earlier} here"))
                         .with_help("an instance of a unit-generic block has one unit per parameter; use a second instance for the other unit")
                 } else {
                     let mut diagnostic = Diagnostic::new(
@@ -625,8 +718,12 @@ impl<'c> BlockChecker<'c> {
                         format!("this is {found_text}"),
                     );
                     if let Some(declared) = declared {
-                        diagnostic = diagnostic
-                            .with_label(declared, format!("declared as {expected_text} here"));
+                        let label = if self.operand_labels {
+                            format!("this is {expected_text}")
+                        } else {
+                            format!("declared as {expected_text} here")
+                        };
+                        diagnostic = diagnostic.with_label(declared, label);
                     }
                     match hint {
                         Some(hint) => diagnostic.with_help(hint),
@@ -637,6 +734,21 @@ impl<'c> BlockChecker<'c> {
                 false
             }
         }
+    }
+
+    /// Like [`Self::expect_unit`] where the other side is an operand, not a declaration.
+    pub fn expect_operand_unit(
+        &mut self,
+        found: &UnitTerm,
+        span: Span,
+        expected: &UnitTerm,
+        other: Span,
+        what: &str,
+    ) -> bool {
+        self.operand_labels = true;
+        let ok = self.expect_unit(found, span, expected, Some(other), what);
+        self.operand_labels = false;
+        ok
     }
 
     /// Unify without reporting; true when consistent.
@@ -655,7 +767,9 @@ impl<'c> BlockChecker<'c> {
             }),
             ExprKind::Local(id) => self.local_type(*id),
             ExprKind::Const(id) => self.const_type(*id),
-            ExprKind::BuiltinConst(Builtin::Time) => Some(Ty::scalar(UnitTerm::known(crate::units::Dimension::TIME))),
+            ExprKind::BuiltinConst(Builtin::Time) => {
+                Some(Ty::scalar(UnitTerm::known(crate::units::Dimension::TIME)))
+            }
             ExprKind::BuiltinConst(_) => Some(Ty::number()),
             ExprKind::InstancePort {
                 instance,
@@ -716,11 +830,11 @@ impl<'c> BlockChecker<'c> {
                     );
                     return Some(Ty::bool());
                 }
-                self.expect_unit(
+                self.expect_operand_unit(
                     &right.unit,
                     rhs.span,
                     &left.unit,
-                    Some(lhs.span),
+                    lhs.span,
                     &format!("`{}`", op.symbol()),
                 );
                 Some(Ty::bool())
@@ -753,7 +867,22 @@ impl<'c> BlockChecker<'c> {
                     .block()
                     .map(|block| block.unit_params.as_slice())
                     .unwrap_or(&[]);
-                let read = read_unit(unit, params, self.diagnostics)?;
+                let block = self.block();
+                let program = self.program;
+                let is_name = |name: &str| {
+                    block.is_some_and(|block| {
+                        block.find_local(name).is_some()
+                            || block
+                                .instances
+                                .iter()
+                                .any(|instance| instance.name.name == name)
+                    }) || program
+                        .scopes
+                        .iter()
+                        .any(|scope| matches!(scope.get(name), Some(ItemRef::Const(_))))
+                };
+                let read =
+                    super::types::read_unit_in_scope(unit, params, &is_name, self.diagnostics)?;
                 if !ty.shape.is_numeric()
                     || !self
                         .solver
@@ -822,9 +951,7 @@ impl<'c> BlockChecker<'c> {
         if let Some(ty) = &constant.ty {
             return read_type(ty, &[], &mut sink);
         }
-        // Constants are checked on their own; here only their type is needed.
-        let mut checker = BlockChecker::new(self.program, self.signatures, None, &mut sink);
-        checker.infer(&constant.value)
+        self.const_types.get(id.index()).cloned().flatten()
     }
 
     fn expect_bool(&mut self, ty: &Ty, span: Span, what: &str) {
@@ -864,6 +991,11 @@ impl<'c> BlockChecker<'c> {
                 self.expect_ty(&ty, index.span, &Ty::number(), None, "an index");
             }
             values.push(self.const_value(index).and_then(|value| value.scalar()));
+            if let Some(block) = self.block()
+                && !super::constant::is_constant(self.program, block, index)
+            {
+                self.not_constant(index.span, "an index");
+            }
         }
         let dims: Vec<u32> = match (base_ty.shape, indices.len()) {
             (Shape::Vector(n), 1) => vec![n],
@@ -960,13 +1092,23 @@ impl<'c> BlockChecker<'c> {
                 }
                 Some((first_ty, first_span)) => {
                     let (first_ty, first_span) = (first_ty.clone(), *first_span);
-                    ok &= self.expect_ty(
-                        &ty,
-                        element.span,
-                        &first_ty,
-                        Some(first_span),
-                        "a vector element",
-                    );
+                    ok &= if ty.shape == first_ty.shape {
+                        self.expect_operand_unit(
+                            &ty.unit,
+                            element.span,
+                            &first_ty.unit,
+                            first_span,
+                            "a vector element",
+                        )
+                    } else {
+                        self.expect_ty(
+                            &ty,
+                            element.span,
+                            &first_ty,
+                            Some(first_span),
+                            "a vector element",
+                        )
+                    };
                 }
             }
         }
@@ -1041,11 +1183,11 @@ impl<'c> BlockChecker<'c> {
                     None => unit = Some((ty.unit, element.span)),
                     Some((first, first_span)) => {
                         let (first, first_span) = (first.clone(), *first_span);
-                        ok &= self.expect_unit(
+                        ok &= self.expect_operand_unit(
                             &ty.unit,
                             element.span,
                             &first,
-                            Some(first_span),
+                            first_span,
                             "a matrix element",
                         );
                     }
@@ -1114,11 +1256,11 @@ impl<'c> BlockChecker<'c> {
                     );
                     return None;
                 }
-                let ok = self.expect_unit(
+                let ok = self.expect_operand_unit(
                     &right.unit,
                     right_span,
                     &left.unit,
-                    Some(left_span),
+                    left_span,
                     &format!("`{}`", op.symbol()),
                 );
                 ok.then_some(left)

@@ -9,6 +9,7 @@
 use std::collections::HashMap;
 
 use super::constant::reads;
+use super::consteval::{array_length, whole_index};
 use crate::base::{Code, Diagnostic, Span};
 use crate::resolve::hir::*;
 
@@ -18,8 +19,11 @@ pub type Feedthrough = Vec<Vec<Vec<LocalId>>>;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Node {
     Local(LocalId),
-    ChildIn(InstanceId, LocalId),
-    ChildOut(InstanceId, LocalId),
+    /// An input of a child: instance, element (1-based in an array of known length, 0
+    /// otherwise), port.
+    ChildIn(InstanceId, u32, LocalId),
+    /// An output of a child, likewise.
+    ChildOut(InstanceId, u32, LocalId),
 }
 
 struct Graph {
@@ -150,13 +154,49 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
         index: HashMap::new(),
         edges: Vec::new(),
     };
+    // Elements of instance arrays of known length are nodes of their own, so that a chain
+    // `arr[1] → arr[2]` is no loop.
+    let lengths: Vec<Option<u64>> = block
+        .instances
+        .iter()
+        .map(|instance| {
+            instance
+                .array
+                .as_ref()
+                .and_then(|array| array_length(program, id, array))
+                .filter(|n| *n <= 10_000)
+        })
+        .collect();
+    let element = |instance: InstanceId, index: Option<&Expr>| -> u32 {
+        let (Some(Some(length)), Some(index)) = (lengths.get(instance.index()), index) else {
+            return 0;
+        };
+        match whole_index(program, Some(id), index) {
+            Some(k) if k.fract() == 0.0 && k >= 1.0 && k <= *length as f64 => k as u32,
+            _ => 0,
+        }
+    };
+    let elements = |instance: InstanceId| -> Vec<u32> {
+        match lengths.get(instance.index()) {
+            Some(Some(length)) => (1..=*length as u32).collect(),
+            _ => vec![0],
+        }
+    };
     let source = |expr: &Expr| -> Option<Node> {
         match &expr.kind {
             ExprKind::Local(local) => match block.local(*local).kind {
                 LocalKind::Input | LocalKind::Let | LocalKind::Output => Some(Node::Local(*local)),
                 _ => None,
             },
-            ExprKind::InstancePort { instance, port, .. } => Some(Node::ChildOut(*instance, *port)),
+            ExprKind::InstancePort {
+                instance,
+                index,
+                port,
+            } => Some(Node::ChildOut(
+                *instance,
+                element(*instance, index.as_deref()),
+                *port,
+            )),
             _ => None,
         }
     };
@@ -182,7 +222,12 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
     for equation in &block.equations {
         let to = match &equation.target {
             Target::Output(local) => Node::Local(*local),
-            Target::InstanceInput { instance, port, .. } => Node::ChildIn(*instance, *port),
+            Target::InstanceInput {
+                instance,
+                index,
+                port,
+                ..
+            } => Node::ChildIn(*instance, element(*instance, index.as_deref()), *port),
             Target::Der(_) => continue,
         };
         add_reads(&mut graph, &equation.value, to);
@@ -195,19 +240,27 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
         for arg in &instance.args {
             let Some(target) = arg.target else { continue };
             if program.block(child).local(target).kind == LocalKind::Input {
-                add_reads(&mut graph, &arg.value, Node::ChildIn(instance_id, target));
+                for element in elements(instance_id) {
+                    add_reads(
+                        &mut graph,
+                        &arg.value,
+                        Node::ChildIn(instance_id, element, target),
+                    );
+                }
             }
         }
         let Some(summary) = summaries.get(child.index()) else {
             continue;
         };
-        for (output, inputs) in summary.iter().enumerate() {
-            for input in inputs {
-                graph.edge(
-                    Node::ChildIn(instance_id, *input),
-                    Node::ChildOut(instance_id, LocalId(output as u32)),
-                    instance.span,
-                );
+        for element in elements(instance_id) {
+            for (output, inputs) in summary.iter().enumerate() {
+                for input in inputs {
+                    graph.edge(
+                        Node::ChildIn(instance_id, element, *input),
+                        Node::ChildOut(instance_id, element, LocalId(output as u32)),
+                        instance.span,
+                    );
+                }
             }
         }
     }
@@ -217,13 +270,17 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
 fn node_name(program: &Program, block: &Block, node: Node) -> String {
     match node {
         Node::Local(local) => block.local(local).name.name.clone(),
-        Node::ChildIn(instance, port) | Node::ChildOut(instance, port) => {
+        Node::ChildIn(instance, element, port) | Node::ChildOut(instance, element, port) => {
             let inst = &block.instances[instance.index()];
             let port = inst
                 .block
                 .map(|child| program.block(child).local(port).name.name.clone())
                 .unwrap_or_default();
-            format!("{}.{port}", inst.name.name)
+            if element > 0 {
+                format!("{}[{element}].{port}", inst.name.name)
+            } else {
+                format!("{}.{port}", inst.name.name)
+            }
         }
     }
 }
@@ -236,7 +293,20 @@ fn report_cycles(
     graph: &Graph,
     diagnostics: &mut Vec<Diagnostic>,
 ) {
-    let count = graph.nodes.len();
+    let successors: Vec<Vec<usize>> = graph
+        .edges
+        .iter()
+        .map(|targets| targets.iter().map(|(to, _)| *to).collect())
+        .collect();
+    for component in cyclic_components(&successors) {
+        report_cycle(program, block, graph, &component, diagnostics);
+    }
+}
+
+/// The strongly connected components of a graph that contain a cycle (more than one node,
+/// or a node with an edge to itself), by Tarjan's algorithm run iteratively.
+pub(super) fn cyclic_components(successors: &[Vec<usize>]) -> Vec<Vec<usize>> {
+    let count = successors.len();
     let mut index_of = vec![usize::MAX; count];
     let mut low = vec![0usize; count];
     let mut on_stack = vec![false; count];
@@ -254,8 +324,8 @@ fn report_cycles(
         stack.push(root);
         on_stack[root] = true;
         while let Some(&mut (node, ref mut edge)) = call.last_mut() {
-            if *edge < graph.edges[node].len() {
-                let (next, _) = graph.edges[node][*edge];
+            if *edge < successors[node].len() {
+                let next = successors[node][*edge];
                 *edge += 1;
                 if index_of[next] == usize::MAX {
                     index_of[next] = next_index;
@@ -282,17 +352,13 @@ fn report_cycles(
                         break;
                     }
                 }
-                let cyclic =
-                    component.len() > 1 || graph.edges[node].iter().any(|(to, _)| *to == node);
-                if cyclic {
+                if component.len() > 1 || successors[node].contains(&node) {
                     components.push(component);
                 }
             }
         }
     }
-    for component in components {
-        report_cycle(program, block, graph, &component, diagnostics);
-    }
+    components
 }
 
 fn report_cycle(
@@ -396,7 +462,12 @@ fn report_cycle(
             primary,
         });
     }
-    let hint = hops.iter().find(|(from, to, _)| !matches!((graph.nodes[*from], graph.nodes[*to]), (Node::ChildIn(..), Node::ChildOut(..))));
+    let hint = hops.iter().find(|(from, to, _)| {
+        !matches!(
+            (graph.nodes[*from], graph.nodes[*to]),
+            (Node::ChildIn(..), Node::ChildOut(..))
+        )
+    });
     let help = match hint {
         Some((from, to, _)) => format!(
             "a state on any hop breaks the loop: e.g. pass `{}` through a lag or integrator (`core::Lag`) or a discrete delay before `{}` uses it, or solve the equation by hand",

@@ -26,6 +26,8 @@ pub struct Checked {
     pub block_types: Vec<infer::BlockTypes>,
     /// Per block, per output: the inputs it depends on directly.
     pub feedthrough: loops::Feedthrough,
+    /// Types of constants without a written type.
+    pub const_types: Vec<Option<types::Ty>>,
     /// Diagnostics of this stage.
     pub diagnostics: Vec<Diagnostic>,
 }
@@ -34,18 +36,30 @@ pub struct Checked {
 pub fn check(program: &hir::Program) -> Checked {
     let mut diagnostics = Vec::new();
     let signatures = infer::signatures(program, &mut diagnostics);
+    let (consts_on_cycles, const_order) = check_constant_cycles(program, &mut diagnostics);
+    // Constants in dependency order, so each one's type is known before it is used.
+    let mut const_types: Vec<Option<types::Ty>> = vec![None; program.consts.len()];
+    for index in const_order {
+        if !consts_on_cycles[index] {
+            const_types[index] = check_const(
+                program,
+                &signatures,
+                &const_types,
+                &program.consts[index],
+                &mut diagnostics,
+            );
+        }
+    }
     let mut block_types = Vec::with_capacity(program.blocks.len());
     for index in 0..program.blocks.len() {
         let checker = infer::BlockChecker::new(
             program,
             &signatures,
+            &const_types,
             Some(hir::BlockId(index as u32)),
             &mut diagnostics,
         );
         block_types.push(checker.check_block());
-    }
-    for constant in &program.consts {
-        check_const(program, &signatures, constant, &mut diagnostics);
     }
     for index in 0..program.blocks.len() {
         structure::check_block(program, hir::BlockId(index as u32), &mut diagnostics);
@@ -54,23 +68,34 @@ pub fn check(program: &hir::Program) -> Checked {
     let feedthrough = loops::check_loops(program, &in_cycle, &mut diagnostics);
     structure::check_instance_trees(program, &in_cycle, &mut diagnostics);
     for study in &program.studies {
-        study::check_study(program, &signatures, &block_types, study, &mut diagnostics);
+        study::check_study(
+            program,
+            &signatures,
+            &const_types,
+            &block_types,
+            study,
+            &mut diagnostics,
+        );
     }
     Checked {
         block_types,
         feedthrough,
+        const_types,
         diagnostics,
     }
 }
 
+/// Check one constant; returns its type (declared, else inferred).
 fn check_const(
     program: &hir::Program,
     signatures: &[infer::Signature],
+    const_types: &[Option<types::Ty>],
     constant: &hir::Const,
     diagnostics: &mut Vec<Diagnostic>,
-) {
-    let mut checker = infer::BlockChecker::new(program, signatures, None, diagnostics);
+) -> Option<types::Ty> {
+    let mut checker = infer::BlockChecker::new(program, signatures, const_types, None, diagnostics);
     let found = checker.infer(&constant.value);
+    let result = found.clone();
     if let (Some(found), Some(ty)) = (found, &constant.ty) {
         let mut sink = Vec::new();
         if let Some(declared) = types::read_type(ty, &[], &mut sink) {
@@ -97,4 +122,139 @@ fn check_const(
             .with_help("constants are made of numbers, units and other constants"),
         );
     }
+    match &constant.ty {
+        Some(ty) => types::read_type(ty, &[], &mut Vec::new()),
+        None => result,
+    }
+}
+
+/// Params of one block whose defaults depend on each other in a cycle, and constants that
+/// do: each cycle reported once. Returns which constants are on cycles (not to be reported
+/// again) and an order of the constants with every constant after those it uses.
+fn check_constant_cycles(
+    program: &hir::Program,
+    diagnostics: &mut Vec<Diagnostic>,
+) -> (Vec<bool>, Vec<usize>) {
+    use crate::base::Code;
+    let name_list = |names: Vec<String>| {
+        names
+            .iter()
+            .map(|name| format!("`{name}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for block in &program.blocks {
+        let params: Vec<(usize, &hir::Local)> = block
+            .locals
+            .iter()
+            .enumerate()
+            .filter(|(_, local)| local.kind == hir::LocalKind::Param)
+            .collect();
+        let position = |local: usize| params.iter().position(|(index, _)| *index == local);
+        let successors: Vec<Vec<usize>> = params
+            .iter()
+            .map(|(_, local)| {
+                let mut next = Vec::new();
+                if let Some(value) = &local.value {
+                    constant::reads(value, |read| {
+                        if let hir::ExprKind::Local(id) = read.kind
+                            && let Some(target) = position(id.index())
+                        {
+                            next.push(target);
+                        }
+                    });
+                }
+                next
+            })
+            .collect();
+        for mut component in loops::cyclic_components(&successors) {
+            component.sort();
+            let names: Vec<String> = component
+                .iter()
+                .map(|member| params[*member].1.name.name.clone())
+                .collect();
+            let first = params[component[0]].1;
+            let mut diagnostic = Diagnostic::new(
+                Code::NotConstant,
+                format!(
+                    "the defaults of params {} depend on each other",
+                    name_list(names)
+                ),
+                first.name.span,
+                "in a cycle of defaults",
+            )
+            .with_help("give one of them a value that does not depend on the others");
+            for member in &component[1..] {
+                diagnostic =
+                    diagnostic.with_label(params[*member].1.name.span, "part of the cycle");
+            }
+            diagnostics.push(diagnostic);
+        }
+    }
+    let successors: Vec<Vec<usize>> = program
+        .consts
+        .iter()
+        .map(|constant| {
+            let mut next = Vec::new();
+            let mut stack = vec![&constant.value];
+            while let Some(expr) = stack.pop() {
+                if let hir::ExprKind::Const(id) = expr.kind {
+                    next.push(id.index());
+                }
+                constant::children(expr, &mut stack);
+            }
+            next
+        })
+        .collect();
+    let mut on_cycle = vec![false; program.consts.len()];
+    for mut component in loops::cyclic_components(&successors) {
+        component.sort();
+        let names: Vec<String> = component
+            .iter()
+            .map(|member| program.consts[*member].name.name.clone())
+            .collect();
+        let first = &program.consts[component[0]];
+        let mut diagnostic = Diagnostic::new(
+            Code::NotConstant,
+            format!("constants {} depend on each other", name_list(names)),
+            first.name.span,
+            "in a cycle of constants",
+        )
+        .with_help("give one of them a value that does not depend on the others");
+        for member in &component {
+            on_cycle[*member] = true;
+            if *member != component[0] {
+                diagnostic =
+                    diagnostic.with_label(program.consts[*member].name.span, "part of the cycle");
+            }
+        }
+        diagnostics.push(diagnostic);
+    }
+    (on_cycle, dependency_order(&successors))
+}
+
+/// Post-order of a graph (every node after its successors), iteratively.
+pub(crate) fn dependency_order(successors: &[Vec<usize>]) -> Vec<usize> {
+    let mut visited = vec![false; successors.len()];
+    let mut order = Vec::with_capacity(successors.len());
+    for root in 0..successors.len() {
+        if visited[root] {
+            continue;
+        }
+        visited[root] = true;
+        let mut stack = vec![(root, 0usize)];
+        while let Some(&mut (node, ref mut next)) = stack.last_mut() {
+            if let Some(&successor) = successors[node].get(*next) {
+                *next += 1;
+                if !visited[successor] {
+                    visited[successor] = true;
+                    stack.push((successor, 0));
+                }
+            } else {
+                order.push(node);
+                stack.pop();
+            }
+        }
+    }
+    order
 }

@@ -17,7 +17,8 @@ pub const MAX_DEPTH: usize = 64;
 /// Definitions and uses inside each block.
 pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
     let block = program.block(id);
-    if block.native {
+    // A native block has no equations; a block with a syntax error would only repeat it.
+    if block.native || block.has_syntax_errors {
         return;
     }
     // Who defines each output and state derivative.
@@ -111,6 +112,10 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
             _ => {}
         }
     }
+    let driven_ports: std::collections::HashSet<(InstanceId, LocalId)> = driven
+        .keys()
+        .map(|(instance, port, _)| (*instance, *port))
+        .collect();
     for (index, instance) in block.instances.iter().enumerate() {
         let Some(child) = instance.block else {
             continue;
@@ -118,9 +123,50 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
         let child_block = program.block(child);
         for (port, local) in child_block.locals_of(LocalKind::Input) {
             let instance_id = InstanceId(index as u32);
-            let any = driven
-                .keys()
-                .any(|(i, p, _)| *i == instance_id && *p == port);
+            let any = driven_ports.contains(&(instance_id, port));
+            // An instance array with a known length: every element needs its driver.
+            let length = instance
+                .array
+                .as_ref()
+                .and_then(|array| consteval::array_length(program, id, array));
+            let all = driven.contains_key(&(instance_id, port, None));
+            if let (true, false, Some(length)) = (any, all, length)
+                && local.value.is_none()
+                && length <= 10_000
+            {
+                let missing: Vec<String> = (1..=length as i64)
+                    .filter(|element| !driven.contains_key(&(instance_id, port, Some(*element))))
+                    .map(|element| {
+                        format!("`{}[{element}].{}`", instance.name.name, local.name.name)
+                    })
+                    .collect();
+                if !missing.is_empty() {
+                    let shown: Vec<String> = missing.iter().take(8).cloned().collect();
+                    let more = if missing.len() > 8 {
+                        format!(" and {} more", missing.len() - 8)
+                    } else {
+                        String::new()
+                    };
+                    diagnostics.push(
+                        Diagnostic::new(Code::UndrivenInput, format!("input {}{more} not driven", shown.join(", ")), instance.name.span, format!("{} element(s) need a signal", missing.len()))
+                            .with_label(local.name.span, "declared here without a default")
+                            .with_help(format!("connect each element, `{}[k].{} = …`, or pass it to all in the instantiation", instance.name.name, local.name.name)),
+                    );
+                }
+            }
+            if let Some(length) = length
+                && length > MAX_INSTANCES
+            {
+                diagnostics.push(
+                    Diagnostic::new(
+                        Code::LimitExceeded,
+                        format!("instance array of {length} elements"),
+                        instance.span,
+                        "too many instances",
+                    )
+                    .with_help(format!("a model holds at most {MAX_INSTANCES} instances")),
+                );
+            }
             if !any && local.value.is_none() {
                 diagnostics.push(
                     Diagnostic::new(
@@ -205,6 +251,9 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
         if let Some(array) = &instance.array {
             reads(&array.iter, &mut visit);
         }
+    }
+    for dropped in &block.dropped {
+        reads(dropped, &mut visit);
     }
     for equation in &block.equations {
         reads(&equation.value, &mut visit);
@@ -427,7 +476,7 @@ impl TreeWalk<'_> {
         if self.count > MAX_INSTANCES || depth > MAX_DEPTH {
             self.reported = true;
             let (what, limit) = if depth > MAX_DEPTH {
-                ("nested deeper than", MAX_DEPTH as u64)
+                ("is nested deeper than", MAX_DEPTH as u64)
             } else {
                 ("has more instances than", MAX_INSTANCES)
             };
@@ -544,6 +593,12 @@ impl TreeWalk<'_> {
                     return None;
                 }
                 let length = hi_value - lo_value + 1.0;
+                // A constant array that is too long was reported with its block.
+                let constant = consteval::array_length(self.program, block, array).is_some();
+                if length > MAX_INSTANCES as f64 && constant {
+                    self.reported = true;
+                    return None;
+                }
                 if length > MAX_INSTANCES as f64 {
                     self.reported = true;
                     self.diagnostics.push(

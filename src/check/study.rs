@@ -31,11 +31,12 @@ const SOLVERS: &[(&str, &[&str])] = &[
 pub fn check_study(
     program: &Program,
     signatures: &[Signature],
+    const_types: &[Option<super::types::Ty>],
     block_types: &[BlockTypes],
     study: &Study,
     diagnostics: &mut Vec<Diagnostic>,
 ) {
-    let mut checker = BlockChecker::new(program, signatures, None, diagnostics);
+    let mut checker = BlockChecker::new(program, signatures, const_types, None, diagnostics);
     let allowed = match study.kind {
         StudyKind::Sim => SIM_SETTINGS,
         StudyKind::Dispersion => DISPERSION_SETTINGS,
@@ -65,7 +66,8 @@ pub fn check_study(
         });
         if let Some(sim) = sim.and_then(|id| program.studies.get(id.index())) {
             let mut sink = Vec::new();
-            let mut sim_checker = BlockChecker::new(program, signatures, None, &mut sink);
+            let mut sim_checker =
+                BlockChecker::new(program, signatures, const_types, None, &mut sink);
             for stmt in &sim.stmts {
                 if let StudyStmt::Setting { key, value, .. } = stmt
                     && let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind)
@@ -90,7 +92,7 @@ pub fn check_study(
                     let previous = *previous;
                     checker.diagnostics.push(
                         Diagnostic::new(
-                            Code::MultipleDrivers,
+                            Code::SettingTwice,
                             format!("`{}` is set twice", key.name),
                             key.span,
                             "set again here",
@@ -330,28 +332,6 @@ fn setting(checker: &mut BlockChecker, kind: StudyKind, key: &Ident, value: &Exp
                         "e.g. `seed = 42`"
                     }),
                 ),
-            }
-        }
-        (StudyKind::Dispersion, "sim") => {
-            let is_sim = match value.kind {
-                ExprKind::Study(id) => checker
-                    .program
-                    .studies
-                    .get(id.index())
-                    .is_some_and(|study| study.kind == StudyKind::Sim),
-                ExprKind::Error => return,
-                _ => false,
-            };
-            if !is_sim {
-                checker.diagnostics.push(
-                    Diagnostic::new(
-                        Code::UnknownSim,
-                        "`sim` must name a sim",
-                        value.span,
-                        "not a sim",
-                    )
-                    .with_help("write `sim = name` with a `sim name { … }` in scope"),
-                );
             }
         }
         _ => {}
@@ -655,15 +635,12 @@ fn path_type(checker: &mut BlockChecker, path: &SignalPath, span: Span) -> Optio
             .map(|unit| substitute_terms(unit, &units))
             .collect::<Option<Vec<_>>>()?;
         if let Some(index) = &step.index {
-            let value = checker.const_value(index).and_then(|value| value.scalar());
-            if value.is_none_or(|value| value.fract() != 0.0 || value < 1.0) {
-                checker.diagnostics.push(Diagnostic::new(
-                    Code::IndexOutOfRange,
-                    "an instance index must be a constant whole number from 1",
-                    index.span,
-                    "not a valid index",
-                ));
-            }
+            let instance = &checker.program.block(step.parent).instances[step.instance.index()];
+            let length = instance.array.as_ref().and_then(|array| {
+                crate::check::consteval::array_length(checker.program, step.parent, array)
+            });
+            let name = instance.name.name.clone();
+            checker.check_element_index(index, length, &name);
         }
     }
     let Some((block, local)) = path.signal else {

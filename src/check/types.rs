@@ -116,6 +116,55 @@ pub fn show_ty(ty: &Ty, names: VarNames) -> String {
     }
 }
 
+/// Read a unit written after a number, where names of the enclosing block are in scope:
+/// a name that is both a signal and a unit (or only a signal) is the classic slip of
+/// `2 m * k`, so it gets its own message.
+pub fn read_unit_in_scope(
+    unit: &ast::UnitExpr,
+    unit_params: &[Ident],
+    is_name: &dyn Fn(&str) -> bool,
+    diagnostics: &mut Vec<Diagnostic>,
+) -> Option<ReadUnit> {
+    let mut own = Vec::new();
+    let read = read_unit(unit, unit_params, &mut own);
+    for diagnostic in own {
+        let name = unit
+            .factors
+            .iter()
+            .find(|factor| factor.name.span == diagnostic.span())
+            .map(|factor| factor.name.name.clone());
+        match name {
+            Some(name) if diagnostic.code == Code::UnknownUnit && is_name(&name) => diagnostics.push(
+                Diagnostic::new(Code::UnknownUnit, format!("`{name}` is read as a unit here, and there is no such unit"), diagnostic.span(), "a name of this block, read as a unit")
+                    .with_help(format!("a unit follows a number greedily; to use the signal `{name}`, put the number and its unit in parentheses: `({}) …`", unit_number_hint(unit))),
+            ),
+            _ => diagnostics.push(diagnostic),
+        }
+    }
+    if read.is_some() {
+        for factor in &unit.factors {
+            if is_name(&factor.name.name)
+                && !unit_params
+                    .iter()
+                    .any(|param| param.name == factor.name.name)
+            {
+                diagnostics.push(
+                    Diagnostic::new(Code::UnitShadowsName, format!("`{}` is read as a unit, though it is also a name of this block", factor.name.name), factor.name.span, "read as a unit")
+                        .with_help(format!("a unit follows a number greedily; to use the signal `{}`, write the number and its unit in parentheses, e.g. `(2 m) / {}`", factor.name.name, factor.name.name)),
+                );
+            }
+        }
+    }
+    read
+}
+
+fn unit_number_hint(unit: &ast::UnitExpr) -> String {
+    match unit.factors.first() {
+        Some(first) => format!("2 {}", first.name.name),
+        None => "2 m".to_string(),
+    }
+}
+
 /// A written unit, read: the unit term (unit params are variables) and the SI scale.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReadUnit {
@@ -212,11 +261,26 @@ fn unknown_unit(name: &Ident, error: &units::UnitLookupError, unit_params: &[Ide
         .suggestion
         .clone()
         .or_else(|| closest(&name.name, params.iter().copied()).map(str::to_string));
-    let reason = error.to_string();
-    diagnostic = diagnostic.with_note(reason);
+    let note = match &error.reason {
+        units::UnitLookupReason::Empty | units::UnitLookupReason::Unknown => None,
+        units::UnitLookupReason::PrefixNotAllowed { prefix, unit } => {
+            Some(format!("the prefix `{prefix}` does not apply to `{unit}`"))
+        }
+        units::UnitLookupReason::OtherSpelling { note }
+        | units::UnitLookupReason::Unsupported { note } => Some(note.to_string()),
+    };
+    if let Some(note) = note {
+        diagnostic = diagnostic.with_note(note);
+    }
+    let looks_like_parameter =
+        name.name.len() <= 2 && name.name.chars().next().is_some_and(char::is_uppercase);
     diagnostic = match suggestion {
         Some(suggestion) => diagnostic.with_help(format!("did you mean `{suggestion}`?")),
-        None => diagnostic.with_help("`docs/language.md` lists the units; to multiply by a signal, write `*`: `2 * x`, not `2 x`"),
+        None if looks_like_parameter => diagnostic.with_help(format!(
+            "to make the block generic in a unit, declare it: `block Name<{}>`",
+            name.name
+        )),
+        None => diagnostic.with_help("`docs/language.md` lists the units"),
     };
     diagnostic
 }

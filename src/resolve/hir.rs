@@ -73,15 +73,23 @@ impl Program {
 pub struct FileScope {
     /// Name → item, for items defined in the file and imported into it.
     pub items: Vec<(String, ItemRef)>,
+    /// Name → position in `items`.
+    index: std::collections::HashMap<String, usize>,
 }
 
 impl FileScope {
     /// Look a name up.
     pub fn get(&self, name: &str) -> Option<ItemRef> {
-        self.items
-            .iter()
-            .find(|(item_name, _)| item_name == name)
-            .map(|(_, item)| *item)
+        self.index.get(name).map(|position| self.items[*position].1)
+    }
+
+    /// A scope of these items, in order, indexed by name (the first of a name wins).
+    pub fn new(items: Vec<(String, ItemRef)>) -> FileScope {
+        let mut index = std::collections::HashMap::new();
+        for (position, (name, _)) in items.iter().enumerate() {
+            index.entry(name.clone()).or_insert(position);
+        }
+        FileScope { items, index }
     }
 }
 
@@ -152,6 +160,19 @@ pub struct Block {
     pub instances: Vec<Instance>,
     /// Equations: outputs, derivatives, connections.
     pub equations: Vec<Equation>,
+    /// Values whose equation could not be resolved (an unknown port, function or block):
+    /// reported already, kept so that what they read does not look unused.
+    pub dropped: Vec<Expr>,
+    /// The body had a syntax error: checks that would only repeat it (undefined outputs,
+    /// unused names) stay silent.
+    pub has_syntax_errors: bool,
+    /// Names whose declaration was lost to a syntax error or a failed import: uses of
+    /// them are not reported again.
+    pub poisoned: Vec<String>,
+    /// Name → local (loop variables excluded), for lookups in constant time.
+    pub local_index: std::collections::HashMap<String, LocalId>,
+    /// Name → instance.
+    pub instance_index: std::collections::HashMap<String, InstanceId>,
     /// The whole item.
     pub span: Span,
 }
@@ -164,10 +185,29 @@ impl Block {
 
     /// A local by name.
     pub fn find_local(&self, name: &str) -> Option<LocalId> {
-        self.locals
+        self.local_index.get(name).copied()
+    }
+
+    /// An instance by name.
+    pub fn find_instance(&self, name: &str) -> Option<InstanceId> {
+        self.instance_index.get(name).copied()
+    }
+
+    /// Rebuild the name indexes after `locals` or `instances` changed.
+    pub fn index_names(&mut self) {
+        self.local_index = self
+            .locals
             .iter()
-            .position(|local| local.name.name == name && local.kind != LocalKind::LoopVar)
-            .map(|index| LocalId(index as u32))
+            .enumerate()
+            .filter(|(_, local)| local.kind != LocalKind::LoopVar)
+            .map(|(index, local)| (local.name.name.clone(), LocalId(index as u32)))
+            .collect();
+        self.instance_index = self
+            .instances
+            .iter()
+            .enumerate()
+            .map(|(index, instance)| (instance.name.name.clone(), InstanceId(index as u32)))
+            .collect();
     }
 
     /// The locals of one kind, in declaration order.
@@ -198,6 +238,18 @@ pub enum LocalKind {
 }
 
 impl LocalKind {
+    /// The description with its article: "an input", "a state".
+    pub fn with_article(self) -> &'static str {
+        match self {
+            LocalKind::Param => "a param",
+            LocalKind::Input => "an input",
+            LocalKind::Output => "an output",
+            LocalKind::State => "a state",
+            LocalKind::Let => "a let",
+            LocalKind::LoopVar => "a loop variable",
+        }
+    }
+
     /// The keyword, or a description for loop variables.
     pub fn describe(self) -> &'static str {
         match self {

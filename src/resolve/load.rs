@@ -161,7 +161,7 @@ impl Loader<'_> {
                 Diagnostic::new(
                     Code::InvalidUtf8,
                     "file is not valid UTF-8",
-                    Span::new(id, at, at + 1),
+                    Span::new(id, at, at + char::REPLACEMENT_CHARACTER.len_utf8()),
                     "first invalid byte here",
                 )
                 .with_help("save the file as UTF-8; invalid bytes were read as U+FFFD"),

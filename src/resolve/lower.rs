@@ -17,8 +17,12 @@ pub fn resolve(loaded: &Loaded) -> (Program, Vec<Diagnostic>) {
         diagnostics: Vec::new(),
         item_ids: HashMap::new(),
         used_imports: Vec::new(),
+        failed_imports: HashMap::new(),
+        dropped: Vec::new(),
+        suggestions_made: 0,
     };
     lowering.allocate();
+    lowering.note_failed_imports();
     lowering.build_scopes();
     lowering.build_skeletons();
     lowering.lower_consts();
@@ -36,6 +40,12 @@ struct Lowering<'l> {
     item_ids: HashMap<(FileId, usize), ItemRef>,
     /// Explicit imports: (file, name, span, used?).
     used_imports: Vec<(FileId, String, Span, bool)>,
+    /// Per file: names a failed import would have brought, and whether a glob import failed.
+    failed_imports: HashMap<FileId, (Vec<String>, bool)>,
+    /// Values lowered for a block whose equation was dropped (see `Block::dropped`).
+    dropped: Vec<Expr>,
+    /// How many "did you mean" searches were made.
+    suggestions_made: usize,
 }
 
 /// Where an expression is being lowered.
@@ -73,6 +83,11 @@ impl<'l> Lowering<'l> {
                             locals: Vec::new(),
                             instances: Vec::new(),
                             equations: Vec::new(),
+                            dropped: Vec::new(),
+                            has_syntax_errors: false,
+                            poisoned: Vec::new(),
+                            local_index: HashMap::new(),
+                            instance_index: HashMap::new(),
                             span: block.span,
                         });
                         ItemRef::Block(BlockId(self.program.blocks.len() as u32 - 1))
@@ -103,6 +118,38 @@ impl<'l> Lowering<'l> {
                 self.item_ids.insert((file_id, index), item_ref);
             }
         }
+    }
+
+    /// `use` items that loaded nothing: the names they would have brought are poisoned.
+    fn note_failed_imports(&mut self) {
+        for (file_id, file) in self.files() {
+            for (index, item) in file.items.iter().enumerate() {
+                let ast::Item::Use(use_item) = item else {
+                    continue;
+                };
+                let loaded = self.loaded.imports[file_id.0 as usize]
+                    .iter()
+                    .any(|(item_index, _)| *item_index == index);
+                if loaded {
+                    continue;
+                }
+                let entry = self.failed_imports.entry(file_id).or_default();
+                match &use_item.names {
+                    ast::UseNames::All => entry.1 = true,
+                    ast::UseNames::Some(names) => {
+                        entry.0.extend(names.iter().map(|name| name.name.clone()))
+                    }
+                }
+            }
+        }
+    }
+
+    /// True when `name` may have come from an import that failed (already reported).
+    fn lost_to_import(&self, file: FileId, name: &str) -> bool {
+        self.failed_imports.get(&file).is_some_and(|(names, glob)| {
+            names.iter().any(|lost| lost == name)
+                || (*glob && name.chars().next().is_some_and(char::is_uppercase))
+        })
     }
 
     fn item_name(&self, item: ItemRef) -> &Ident {
@@ -172,16 +219,22 @@ impl<'l> Lowering<'l> {
                                 .copied()
                                 .find(|item| self.item_name(*item).name == wanted.name)
                             else {
-                                let candidates: Vec<&str> = target_items
+                                let candidates: Vec<String> = target_items
                                     .iter()
-                                    .map(|item| self.item_name(*item).name.as_str())
+                                    .map(|item| self.item_name(*item).name.clone())
                                     .collect();
-                                let source_name = self
-                                    .loaded
-                                    .sources
-                                    .get(target)
-                                    .map(|f| f.name.clone())
-                                    .unwrap_or_default();
+                                let source_name = match self.loaded.sources.get(target) {
+                                    Some(source) => match &source.origin {
+                                        crate::base::SourceOrigin::Stdlib(module) => module.clone(),
+                                        _ => source.name.clone(),
+                                    },
+                                    None => String::new(),
+                                };
+                                self.failed_imports
+                                    .entry(file)
+                                    .or_default()
+                                    .0
+                                    .push(wanted.name.clone());
                                 let mut diagnostic = Diagnostic::new(
                                     Code::UnknownItem,
                                     format!("`{source_name}` has no item `{}`", wanted.name),
@@ -189,7 +242,7 @@ impl<'l> Lowering<'l> {
                                     "not defined there",
                                 );
                                 if let Some(close) =
-                                    closest(&wanted.name, candidates.iter().copied())
+                                    closest(&wanted.name, candidates.iter().map(String::as_str))
                                 {
                                     diagnostic =
                                         diagnostic.with_help(format!("did you mean `{close}`?"));
@@ -240,7 +293,7 @@ impl<'l> Lowering<'l> {
                     .into_iter()
                     .filter(|(name, _)| !explicit.contains(name)),
             );
-            self.program.scopes[index] = FileScope { items: scope };
+            self.program.scopes[index] = FileScope::new(scope);
         }
     }
 
@@ -296,6 +349,8 @@ impl<'l> Lowering<'l> {
             }
         }
         seen.clear();
+        let mut has_syntax_errors = false;
+        let mut poisoned: Vec<String> = Vec::new();
         for stmt in &block.body {
             match stmt {
                 ast::Stmt::Decl(decl) => {
@@ -343,13 +398,17 @@ impl<'l> Lowering<'l> {
                     let Some((block_name, _, comprehension)) = instantiation(value) else {
                         continue;
                     };
-                    let Some(ItemRef::Block(child)) = self
+                    let child = match self
                         .program
                         .scopes
                         .get(file.0 as usize)
                         .and_then(|scope| scope.get(&block_name.name))
-                    else {
-                        continue;
+                    {
+                        Some(ItemRef::Block(child)) => Some(child),
+                        // A block a failed import would have brought: an instance of an
+                        // unknown block, so that its uses stay silent.
+                        None if self.lost_to_import(file, &block_name.name) => None,
+                        _ => continue,
                     };
                     if let Some(previous) = seen.insert(name.name.clone(), name.span) {
                         self.duplicate(&name.name, name.span, previous);
@@ -373,19 +432,33 @@ impl<'l> Lowering<'l> {
                     instances.push(Instance {
                         name: name.clone(),
                         doc: doc.clone(),
-                        block: Some(child),
+                        block: child,
                         block_name: block_name.clone(),
                         args: Vec::new(),
                         array,
                         span: *span,
                     });
                 }
-                ast::Stmt::Der { .. } | ast::Stmt::Error(_) => {}
+                ast::Stmt::Error(span) => {
+                    has_syntax_errors = true;
+                    let text = self
+                        .loaded
+                        .sources
+                        .get(file)
+                        .map(|source| source.slice(*span).to_string())
+                        .unwrap_or_default();
+                    poisoned.extend(lost_declaration(&text));
+                }
+                ast::Stmt::Der { .. } => {}
             }
+            has_syntax_errors |= stmt_has_error_expr(stmt);
         }
         let target = &mut self.program.blocks[id.index()];
         target.locals = locals;
         target.instances = instances;
+        target.has_syntax_errors = has_syntax_errors;
+        target.poisoned = poisoned;
+        target.index_names();
     }
 
     fn duplicate(&mut self, name: &str, span: Span, previous: Span) {
@@ -483,15 +556,15 @@ impl<'l> Lowering<'l> {
                         }
                         Some(local_id) => {
                             let local = self.program.blocks[id.index()].local(local_id);
-                            let (kind, declared) = (local.kind.describe(), local.name.span);
+                            let (kind, declared) = (local.kind.with_article(), local.name.span);
                             self.diagnostics.push(
                                 Diagnostic::new(
                                     Code::DerivativeOfNonState,
-                                    format!("`{}` is a {kind}, not a state", state.name),
+                                    format!("`{}` is {kind}, not a state", state.name),
                                     state.span,
                                     "not a state",
                                 )
-                                .with_label(declared, format!("declared as a {kind} here"))
+                                .with_label(declared, format!("declared as {kind} here"))
                                 .with_help(format!(
                                     "declare it as `state {}: <unit> = <initial value>`",
                                     state.name
@@ -522,6 +595,7 @@ impl<'l> Lowering<'l> {
             }
         }
         self.program.blocks[id.index()].equations = equations;
+        self.program.blocks[id.index()].dropped = std::mem::take(&mut self.dropped);
     }
 
     fn feedthrough(
@@ -588,10 +662,11 @@ impl<'l> Lowering<'l> {
     ) -> Option<Equation> {
         // An instance statement: `name = Block(...)` or `name = [Block(...) for k in ...]`.
         if let ast::ExprKind::Name(name) = &target.kind {
-            let instance_index = self.program.blocks[id.index()]
-                .instances
-                .iter()
-                .position(|instance| instance.span == span);
+            let block = &self.program.blocks[id.index()];
+            let instance_index = block
+                .find_instance(&name.name)
+                .map(InstanceId::index)
+                .filter(|index| block.instances[*index].span == span);
             if let Some(instance_index) = instance_index {
                 self.lower_instance(id, InstanceId(instance_index as u32), context, value);
                 return None;
@@ -607,10 +682,12 @@ impl<'l> Lowering<'l> {
             let is_local = self.program.blocks[id.index()]
                 .find_local(&name.name)
                 .is_some();
-            if let (false, Some((callee, _, _))) = (is_local, instantiation(value))
-                && Builtin::from_name(&callee.name).is_none()
-            {
-                self.unknown_block(callee, context.file);
+            if let (false, Some((callee, args, _))) = (is_local, instantiation(value)) {
+                self.unknown_block(callee, name, context);
+                for arg in args {
+                    let lowered = self.expr(&arg.value, context);
+                    self.dropped.push(lowered);
+                }
                 return None;
             }
             let value = self.expr(value, context);
@@ -653,7 +730,10 @@ impl<'l> Lowering<'l> {
                                 name.span,
                                 "assigned here",
                             )
-                            .with_label(declared, format!("declared as a {} here", kind.describe()))
+                            .with_label(
+                                declared,
+                                format!("declared as {} here", kind.with_article()),
+                            )
                             .with_help(help),
                         );
                         None
@@ -683,11 +763,11 @@ impl<'l> Lowering<'l> {
             if let Some(base_name) = base_name {
                 let value = self.expr(value, context);
                 let instance = self.program.blocks[id.index()]
-                    .instances
-                    .iter()
-                    .position(|instance| instance.name.name == base_name.name);
+                    .find_instance(&base_name.name)
+                    .map(InstanceId::index);
                 let Some(instance) = instance.map(|index| InstanceId(index as u32)) else {
                     self.unknown_instance(id, base_name);
+                    self.dropped.push(value);
                     return None;
                 };
                 self.program.references.push(Reference {
@@ -695,8 +775,13 @@ impl<'l> Lowering<'l> {
                     def: Def::Instance(id, instance),
                 });
                 let index = index.map(|index| Box::new(self.expr(index, context)));
-                let child = self.program.blocks[id.index()].instances[instance.index()].block?;
-                let port = self.child_port(child, field, &[LocalKind::Input])?;
+                let child = self.program.blocks[id.index()].instances[instance.index()].block;
+                let Some(port) =
+                    child.and_then(|child| self.child_port(child, field, &[LocalKind::Input]))
+                else {
+                    self.dropped.push(value);
+                    return None;
+                };
                 return Some(Equation {
                     target: Target::InstanceInput {
                         instance,
@@ -713,11 +798,40 @@ impl<'l> Lowering<'l> {
             Diagnostic::new(Code::NotAssignable, "this cannot be assigned", target.span, "not an output or a child input")
                 .with_help("the left side of an equation is an output (`y = …`), a child input (`child.u = …`) or an instance (`child = Block(…)`)"),
         );
-        let _ = self.expr(value, context);
+        let lowered = self.expr(value, context);
+        self.dropped.push(lowered);
         None
     }
 
-    fn unknown_block(&mut self, callee: &Ident, file: FileId) {
+    fn unknown_block(&mut self, callee: &Ident, target: &Ident, context: Context) {
+        let file = context.file;
+        if self.lost_to_import(file, &callee.name) {
+            return;
+        }
+        if let Some(item) = self.program.scopes[file.0 as usize].get(&callee.name) {
+            let what = match item {
+                ItemRef::Const(_) => "a constant",
+                ItemRef::Study(_) => "a sim or dispersion",
+                ItemRef::Block(_) => "a block",
+            };
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::NotABlock,
+                    format!("`{}` is {what}, not a block", callee.name),
+                    callee.span,
+                    "cannot be instantiated",
+                )
+                .with_help("instances are made from blocks: `name = Block(…)`"),
+            );
+            return;
+        }
+        if Builtin::from_name(&callee.name).is_some() {
+            self.diagnostics.push(
+                Diagnostic::new(Code::UnknownName, format!("`{}` is not declared", target.name), target.span, "not an output of this block")
+                    .with_help(format!("to name a value, write `let {} = {}(…)`; to define an output, declare `out {}: <unit>`", target.name, callee.name, target.name)),
+            );
+            return;
+        }
         let candidates: Vec<String> = self.program.scopes[file.0 as usize]
             .items
             .iter()
@@ -738,6 +852,9 @@ impl<'l> Lowering<'l> {
     }
 
     fn unknown_instance(&mut self, block: BlockId, name: &Ident) {
+        if self.program.blocks[block.index()].poisoned.contains(&name.name) {
+            return;
+        }
         let candidates: Vec<String> = self.program.blocks[block.index()]
             .instances
             .iter()
@@ -784,24 +901,24 @@ impl<'l> Lowering<'l> {
                 });
                 return Some(local);
             }
-            let kind = child_block.local(local).kind.describe();
+            let kind = child_block.local(local).kind.with_article();
             let declared = child_block.local(local).name.span;
             let wanted = kinds
                 .iter()
-                .map(|kind| kind.describe())
+                .map(|kind| kind.with_article())
                 .collect::<Vec<_>>()
                 .join(" or ");
             self.diagnostics.push(
                 Diagnostic::new(
                     Code::UnknownPort,
                     format!(
-                        "`{}` of `{}` is a {kind}, not an {wanted}",
+                        "`{}` of `{}` is {kind}, not {wanted}",
                         field.name, child_block.name.name
                     ),
                     field.span,
-                    format!("not an {wanted}"),
+                    format!("not {wanted}"),
                 )
-                .with_label(declared, format!("declared as a {kind} here")),
+                .with_label(declared, format!("declared as {kind} here")),
             );
             return None;
         }
@@ -841,6 +958,10 @@ impl<'l> Lowering<'l> {
         };
         let Some(child) = self.program.blocks[block.index()].instances[instance.index()].block
         else {
+            for arg in args {
+                let lowered = self.expr(&arg.value, context);
+                self.dropped.push(lowered);
+            }
             return;
         };
         self.program.references.push(Reference {
@@ -931,10 +1052,10 @@ impl<'l> Lowering<'l> {
                     .collect();
                 let message = match found {
                     Some(local) => format!(
-                        "`{}` of `{}` is a {}; only params and inputs can be given",
+                        "`{}` of `{}` is {}; only params and inputs can be given",
                         name.name,
                         child_block.name.name,
-                        child_block.local(local).kind.describe()
+                        child_block.local(local).kind.with_article()
                     ),
                     None => format!(
                         "`{}` has no param or input `{}`",
@@ -962,6 +1083,27 @@ impl<'l> Lowering<'l> {
     }
 
     fn unknown_name(&mut self, name: &str, span: Span, context: Context) {
+        let poisoned = context.block.is_some_and(|block| {
+            self.program.blocks[block.index()]
+                .poisoned
+                .iter()
+                .any(|lost| lost == name)
+        });
+        if poisoned || self.lost_to_import(context.file, name) {
+            return;
+        }
+        // Suggestions cost a scan of the scope; a file full of unknown names gets them for
+        // the first few hundred only.
+        self.suggestions_made += 1;
+        if self.suggestions_made > 200 {
+            self.diagnostics.push(Diagnostic::new(
+                Code::UnknownName,
+                format!("unknown name `{name}`"),
+                span,
+                "not found in this scope",
+            ));
+            return;
+        }
         let mut candidates: Vec<String> = Vec::new();
         if let Some(block) = context.block {
             let block = &self.program.blocks[block.index()];
@@ -1111,9 +1253,8 @@ impl<'l> Lowering<'l> {
                 return ExprKind::Local(local);
             }
             if let Some(instance) = self.program.blocks[block.index()]
-                .instances
-                .iter()
-                .position(|instance| instance.name.name == name.name)
+                .find_instance(&name.name)
+                .map(InstanceId::index)
             {
                 self.program.references.push(Reference {
                     span: name.span,
@@ -1232,9 +1373,8 @@ impl<'l> Lowering<'l> {
                         .loop_var
                         .is_some_and(|(var, _)| var == base_name.name);
                 let instance = self.program.blocks[block.index()]
-                    .instances
-                    .iter()
-                    .position(|instance| instance.name.name == base_name.name);
+                    .find_instance(&base_name.name)
+                    .map(InstanceId::index);
                 if let (false, Some(instance)) = (is_local, instance) {
                     let instance = InstanceId(instance as u32);
                     self.program.references.push(Reference {
@@ -1335,6 +1475,7 @@ impl<'l> Lowering<'l> {
                     "not callable",
                 ));
             }
+            None if self.lost_to_import(context.file, &callee.name) => {}
             None => {
                 let candidates = Builtin::ALL
                     .iter()
@@ -1353,7 +1494,8 @@ impl<'l> Lowering<'l> {
             }
         }
         for arg in args {
-            let _ = self.expr(&arg.value, context);
+            let lowered = self.expr(&arg.value, context);
+            self.dropped.push(lowered);
         }
         ExprKind::Error
     }
@@ -1436,11 +1578,7 @@ impl<'l> Lowering<'l> {
                 return error_expr(span);
             };
             let block = &self.program.blocks[current.index()];
-            if let Some(instance) = block
-                .instances
-                .iter()
-                .position(|instance| instance.name.name == field.name)
-            {
+            if let Some(instance) = block.find_instance(&field.name).map(InstanceId::index) {
                 let instance_id = InstanceId(instance as u32);
                 self.program.references.push(Reference {
                     span: field.span,
@@ -1612,6 +1750,15 @@ impl<'l> Lowering<'l> {
                             span: *span,
                         }
                     }
+                    ast::StudyStmt::Setting { key, value, span }
+                        if key.name == "sim" && study.kind == StudyKind::Dispersion =>
+                    {
+                        StudyStmt::Setting {
+                            key: key.clone(),
+                            value: self.sim_reference(value, file),
+                            span: *span,
+                        }
+                    }
                     ast::StudyStmt::Setting { key, value, span } => StudyStmt::Setting {
                         key: key.clone(),
                         value: self.expr(value, context),
@@ -1658,6 +1805,56 @@ impl<'l> Lowering<'l> {
             }
             self.program.studies[id.index()].stmts = stmts;
         }
+    }
+
+    /// `sim = name` of a dispersion: a sim in scope, else S004.
+    fn sim_reference(&mut self, value: &ast::Expr, file: FileId) -> Expr {
+        let span = value.span;
+        let ast::ExprKind::Name(name) = &value.kind else {
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::UnknownSim,
+                    "`sim` must name a sim",
+                    span,
+                    "not a sim name",
+                )
+                .with_help("write `sim = name` with a `sim name { … }` in scope"),
+            );
+            return error_expr(span);
+        };
+        if let Some(ItemRef::Study(id)) = self.lookup_item(file, &name.name)
+            && self.program.studies[id.index()].kind == StudyKind::Sim
+        {
+            self.program.references.push(Reference {
+                span: name.span,
+                def: Def::Item(ItemRef::Study(id)),
+            });
+            return Expr {
+                kind: ExprKind::Study(id),
+                span,
+            };
+        }
+        let sims: Vec<String> = self.program.scopes[file.0 as usize]
+            .items
+            .iter()
+            .filter(|(_, item)| matches!(item, ItemRef::Study(id) if self.program.studies[id.index()].kind == StudyKind::Sim))
+            .map(|(name, _)| name.clone())
+            .collect();
+        let mut diagnostic = Diagnostic::new(
+            Code::UnknownSim,
+            format!("no sim `{}` in scope", name.name),
+            name.span,
+            "not a sim",
+        );
+        diagnostic = match closest(&name.name, sims.iter().map(String::as_str)) {
+            Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
+            None if sims.is_empty() => {
+                diagnostic.with_help("define a `sim name { … }` in this file or import it")
+            }
+            None => diagnostic.with_help(format!("the sims in scope: {}", sims.join(", "))),
+        };
+        self.diagnostics.push(diagnostic);
+        error_expr(span)
     }
 
     /// `model = Block(args)` of a sim.
@@ -1775,4 +1972,75 @@ fn error_expr(span: Span) -> Expr {
         kind: ExprKind::Error,
         span,
     }
+}
+
+/// The name a statement lost to a syntax error would have declared: `let a = 3 +` → `a`.
+fn lost_declaration(text: &str) -> Option<String> {
+    let code: String = text
+        .lines()
+        .filter(|line| !line.trim_start().starts_with("//"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let mut words = code
+        .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .filter(|word| !word.is_empty());
+    let first = words.next()?;
+    if matches!(first, "param" | "in" | "out" | "let" | "state") {
+        return words.next().map(str::to_string);
+    }
+    let rest = code.trim_start().strip_prefix(first)?.trim_start();
+    (rest.starts_with('=') && !rest.starts_with("==")).then(|| first.to_string())
+}
+
+/// True when a statement holds an expression the parser gave up on.
+fn stmt_has_error_expr(stmt: &ast::Stmt) -> bool {
+    let mut stack: Vec<&ast::Expr> = match stmt {
+        ast::Stmt::Decl(decl) => decl.value.iter().collect(),
+        ast::Stmt::Der { value, .. } => vec![value],
+        ast::Stmt::Assign { target, value, .. } => vec![target, value],
+        ast::Stmt::Error(_) => return true,
+    };
+    while let Some(expr) = stack.pop() {
+        match &expr.kind {
+            ast::ExprKind::Error => return true,
+            ast::ExprKind::Field { base, .. } => stack.push(base),
+            ast::ExprKind::Index { base, indices } => {
+                stack.push(base);
+                stack.extend(indices);
+            }
+            ast::ExprKind::Call { args, .. } => stack.extend(args.iter().map(|arg| &arg.value)),
+            ast::ExprKind::Unary { operand, .. } | ast::ExprKind::Paren(operand) => {
+                stack.push(operand)
+            }
+            ast::ExprKind::Compare { lhs, rhs, .. } | ast::ExprKind::Range { lo: lhs, hi: rhs } => {
+                stack.push(lhs);
+                stack.push(rhs);
+            }
+            ast::ExprKind::Chain { first, rest } => {
+                stack.push(first);
+                stack.extend(rest.iter().map(|(_, _, operand)| operand));
+            }
+            ast::ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                stack.push(cond);
+                stack.push(then);
+                stack.push(otherwise);
+            }
+            ast::ExprKind::Vector(elements) => stack.extend(elements),
+            ast::ExprKind::Matrix(rows) => stack.extend(rows.iter().flatten()),
+            ast::ExprKind::WithUnit { value, .. } => stack.push(value),
+            ast::ExprKind::Comprehension { body, iter, .. } => {
+                stack.push(body);
+                stack.push(iter);
+            }
+            ast::ExprKind::Number { .. }
+            | ast::ExprKind::Bool(_)
+            | ast::ExprKind::Str(_)
+            | ast::ExprKind::Name(_) => {}
+        }
+    }
+    false
 }

@@ -321,6 +321,8 @@ struct Shaper<'t> {
     prefix_run: usize,
     /// The next tokens form a type (after `:`).
     type_position: bool,
+    /// The last unit read had an error (reported): it stands in as `Poison`.
+    unit_failed: bool,
 }
 
 impl<'t> Shaper<'t> {
@@ -338,6 +340,7 @@ impl<'t> Shaper<'t> {
             ifs: 0,
             prefix_run: 0,
             type_position: false,
+            unit_failed: false,
         }
     }
 
@@ -375,9 +378,14 @@ impl<'t> Shaper<'t> {
         let closes_type = self.out.len() >= 2
             && matches!(self.last_out(), Some(Tok::Punct(">")))
             && matches!(self.out[self.out.len() - 2].1, Tok::Unit(_));
+        // `*` right after `::` is a glob import, not a multiplication.
+        let glob = self.out.len() >= 2
+            && matches!(self.last_out(), Some(Tok::Punct("*")))
+            && matches!(self.out[self.out.len() - 2].1, Tok::Punct("::"));
         let continues_after = match self.last_out() {
             None | Some(Tok::Sep) | Some(Tok::Doc(_)) => true,
             Some(Tok::Punct(">")) if closes_type => false,
+            Some(Tok::Punct("*")) if glob => false,
             Some(Tok::Punct(text)) => !matches!(*text, ")" | "]" | "}" | "true" | "false"),
             _ => false,
         };
@@ -556,8 +564,7 @@ impl<'t> Shaper<'t> {
         if self.type_position {
             self.type_position = false;
             if let Some(unit) = self.type_unit(token) {
-                let (start, end) = (unit.span.start as usize, unit.span.end as usize);
-                self.push(start, Tok::Unit(unit), end);
+                self.push_unit(unit);
                 return;
             }
         }
@@ -578,6 +585,17 @@ impl<'t> Shaper<'t> {
                 }
             }
         }
+    }
+
+    /// Push a unit token, or `Poison` if reading it failed (so no silent default unit).
+    fn push_unit(&mut self, unit: UnitExpr) {
+        let (start, end) = (unit.span.start as usize, unit.span.end as usize);
+        let tok = if std::mem::take(&mut self.unit_failed) {
+            Tok::Poison
+        } else {
+            Tok::Unit(unit)
+        };
+        self.push(start, tok, end);
     }
 
     fn operand_token(&mut self) {
@@ -618,8 +636,7 @@ impl<'t> Shaper<'t> {
         {
             self.position -= 1;
             if let Some(unit) = self.unit(false) {
-                let (start, end) = (unit.span.start as usize, unit.span.end as usize);
-                self.push(start, Tok::Unit(unit), end);
+                self.push_unit(unit);
                 return;
             }
             self.position += 1;
@@ -821,6 +838,7 @@ impl<'t> Shaper<'t> {
         let errors = std::mem::take(&mut parser.errors);
         match parsed {
             Some((factors, start, end)) => {
+                self.unit_failed = !errors.is_empty();
                 self.diagnostics.extend(errors);
                 Some(UnitExpr {
                     factors,

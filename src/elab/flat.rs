@@ -1,0 +1,131 @@
+//! The flat model: one vector of scalar slots and equations over slot indices, in the
+//! order they must be evaluated. Every signal and equation keeps the instance path and the
+//! span of the user construct it came from.
+
+use std::ops::Range;
+
+use crate::base::Span;
+use crate::check::types::Shape;
+use crate::resolve::Builtin;
+use crate::syntax::ast::{BinOp, UnaryOp};
+
+/// Index of a scalar slot. Printed `s12`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SlotId(pub u32);
+
+impl std::fmt::Display for SlotId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "s{}", self.0)
+    }
+}
+
+/// A run of adjacent slots holding one value (a scalar takes one, a vec3 three, a 3×3
+/// matrix nine, row-major; a quaternion four, scalar last; a boolean one, 0.0 or 1.0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct SlotRange {
+    /// First slot.
+    pub start: u32,
+    /// The shape of the value.
+    pub shape: Shape,
+}
+
+impl SlotRange {
+    /// The slot indices.
+    pub fn range(self) -> Range<usize> {
+        self.start as usize..self.start as usize + self.shape.slot_count()
+    }
+
+    /// Number of slots.
+    pub fn len(self) -> usize {
+        self.shape.slot_count()
+    }
+
+    /// Never empty; here for clippy's sake of symmetry with `len`.
+    pub fn is_empty(self) -> bool {
+        false
+    }
+}
+
+/// Where a flat thing came from, for messages.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Origin {
+    /// Instance path of the block (`model.body`).
+    pub instance: String,
+    /// What in it (`pos`, `der v`, `drag.v`).
+    pub what: String,
+    /// The user's text.
+    pub span: Span,
+}
+
+/// An expression over slots. Shapes of inner nodes follow from the leaves.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FlatExpr {
+    /// A constant value (params and constants are folded to these), with its shape.
+    Const(Vec<f64>, Shape),
+    /// The value in some slots.
+    Slots(SlotRange),
+    /// The simulation time.
+    Time,
+    /// A prefix operator.
+    Unary(UnaryOp, Box<FlatExpr>),
+    /// `+ - * / ^ and or`, with the semantics of the checked language (`*` is scalar
+    /// scaling, matrix·vector or matrix·matrix).
+    Binary(BinOp, Box<FlatExpr>, Box<FlatExpr>),
+    /// A comparison (scalars or booleans), giving a boolean.
+    Compare(BinOp, Box<FlatExpr>, Box<FlatExpr>),
+    /// `if c then a else b`
+    If(Box<FlatExpr>, Box<FlatExpr>, Box<FlatExpr>),
+    /// A built-in function.
+    Call(Builtin, Vec<FlatExpr>),
+    /// One element of a value: zero-based offset into its slots (`v.y` → 1, `m[2, 3]` → 5).
+    Element(Box<FlatExpr>, u32),
+    /// Row `row` (zero-based) of a matrix with `columns` columns.
+    Row(Box<FlatExpr>, u32, u32),
+    /// Scalars or vectors laid side by side: a vector literal (all scalars) or a matrix
+    /// literal (rows, each a vector); `shape` is the result.
+    Concat(Vec<FlatExpr>, Shape),
+}
+
+/// `target = expr`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlatEquation {
+    /// Where the value goes.
+    pub target: SlotRange,
+    /// The value.
+    pub expr: FlatExpr,
+    /// The user's construct.
+    pub origin: Origin,
+}
+
+/// A named signal of the flat model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlatSignal {
+    /// Instance path and name: `model.body.pos`.
+    pub path: String,
+    /// Its slots.
+    pub slots: SlotRange,
+    /// Its unit for column headers (`m/s`), empty when dimensionless.
+    pub unit: String,
+    /// Where it is declared.
+    pub span: Span,
+}
+
+/// A checked, elaborated model, ready to be compiled.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlatModel {
+    /// Number of slots.
+    pub slot_count: usize,
+    /// States occupy slots `0..state_count`; their derivatives `state_count..2*state_count`.
+    pub state_count: usize,
+    /// The state variables (in slot order) with their origins.
+    pub states: Vec<FlatSignal>,
+    /// Algebraic equations (lets, outputs, inputs, derivatives), in evaluation order.
+    pub equations: Vec<FlatEquation>,
+    /// Initial values of the states, in evaluation order, to be evaluated at the start time
+    /// interleaved with `equations` as `initial_order` says.
+    pub initial: Vec<FlatEquation>,
+    /// Evaluation order at t0: `Ok(i)` is `equations[i]`, `Err(i)` is `initial[i]`.
+    pub initial_order: Vec<Result<usize, usize>>,
+    /// Every named signal (for logging and messages).
+    pub signals: Vec<FlatSignal>,
+}

@@ -1,0 +1,989 @@
+//! One boxed closure per lowered op. The operator and the shapes are matched here, once,
+//! when the closure is made; inside, a closure only reads and writes slots at the indices
+//! it captured (checked against the slot vector by the compiler before any closure is
+//! made). 3-vectors, quaternions and 3×3 matrices have unrolled closures that load their
+//! operands into fixed-size arrays (one bounds check per operand); other sizes go through
+//! the general kernels on sub-slices.
+
+use super::kernels::{self, FaultCode, FaultKind};
+
+/// Why a closure did not simply return: a fault (its value is in the last slot), or a
+/// guard asking to skip the next `n` steps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Stop {
+    Fault(FaultKind),
+    Skip(u32),
+}
+
+/// A compiled step.
+pub(super) type Closure = Box<dyn Fn(&mut [f64]) -> Result<(), Stop> + Send + Sync>;
+
+/// An element-wise function of one number.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) enum MapFn {
+    Neg,
+    Not,
+    Abs,
+    Sign,
+    Floor,
+    Ceil,
+    Round,
+    Cbrt,
+    Exp,
+    Sin,
+    Cos,
+    Tan,
+    Atan,
+    Sinh,
+    Cosh,
+    Tanh,
+    Sqrt,
+    Log,
+    Log10,
+    Asin,
+    Acos,
+}
+
+impl MapFn {
+    fn fallible(self) -> bool {
+        matches!(
+            self,
+            MapFn::Sqrt | MapFn::Log | MapFn::Log10 | MapFn::Asin | MapFn::Acos
+        )
+    }
+}
+
+/// A function of two scalars.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) enum BinFn {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+    Atan2,
+    Hypot,
+    Rem,
+    Mod,
+    Min,
+    Max,
+    And,
+    Or,
+    Eq,
+    Ne,
+    Lt,
+    Le,
+    Gt,
+    Ge,
+}
+
+impl BinFn {
+    /// True for `+ - * /`, which [`Kind::Arith2`] fuses.
+    pub(super) fn is_arith(self) -> bool {
+        matches!(self, BinFn::Add | BinFn::Sub | BinFn::Mul | BinFn::Div)
+    }
+
+    fn fallible(self) -> bool {
+        matches!(self, BinFn::Div | BinFn::Pow | BinFn::Rem | BinFn::Mod)
+    }
+
+    /// True when `f(a, b)` and `f(b, a)` give the same bits.
+    pub(super) fn commutes(self) -> bool {
+        matches!(
+            self,
+            BinFn::Add | BinFn::Mul | BinFn::And | BinFn::Or | BinFn::Eq | BinFn::Ne
+        )
+    }
+}
+
+/// A lowered operation, with the sizes it works on. The arguments (slot starts) are listed
+/// in the order shown in each comment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) enum Kind {
+    /// `[x]`, n elements.
+    Map(MapFn, u32),
+    /// `[a, b]`, scalars.
+    Bin(BinFn),
+    /// `[a, b, c]`: two scalar arithmetic ops (`+ - * /`) in one closure, `g(f(a, b), c)`
+    /// when the flag is set, else `g(c, f(a, b))`; the same roundings as two ops.
+    Arith2(BinFn, BinFn, bool),
+    /// `[base]`: `base ^ n`.
+    PowInt(i32),
+    /// `[base]`: `base ^ 0.5`.
+    PowHalf,
+    /// `[k, x, y]`, 3-vectors: `t ± y` (or `y ± t`, flag `left` clear) with `t = k x`, or
+    /// `t = x / k` when `div` is set: `r + dt * v`, `g + f / m` in one closure.
+    Axpy3 {
+        /// Subtract rather than add.
+        sub: bool,
+        /// `x / k` rather than `k x`.
+        div: bool,
+        /// `t` is the left operand.
+        left: bool,
+    },
+    /// `[a, b]`, n elements.
+    AddN(u32),
+    /// `[a, b]`, n elements.
+    SubN(u32),
+    /// `[k, x]`: `k * x`, n elements.
+    Scale(u32),
+    /// `[x, k]`: `x / k`, n elements.
+    DivN(u32),
+    /// `[a, b, …]`: the smallest (`false`) or largest (`true`) of `count` scalars.
+    MinMax(bool, u32),
+    /// `[x, lo, hi]`
+    Clamp,
+    /// `[c, a, b]`, n elements: `a` if `c != 0` else `b`.
+    Select(u32),
+    /// parts laid side by side, n elements in all (the wiring lists the copies).
+    Concat(u32),
+    /// `[x]`, n elements.
+    Copy(u32),
+    /// `[m, v]`: (r × k) · k.
+    MatVec(u32, u32),
+    /// `[a, b]`: (r × k) · (k × c).
+    MatMat(u32, u32, u32),
+    /// `[m, v]`: transpose of an (r × k) matrix times an r-vector (`transpose(m) * v`).
+    MatTVec(u32, u32),
+    /// `[v]`
+    Norm(u32),
+    /// `[a, b]`
+    Dot(u32),
+    /// `[a, b]`
+    Cross,
+    /// `[v]`
+    Normalize(u32),
+    /// `[m]`: r × c.
+    Transpose(u32, u32),
+    /// `[m]`: n × n.
+    Inv(u32),
+    /// `[m]`: n × n.
+    Det(u32),
+    /// `[m]`: n × n.
+    Trace(u32),
+    /// `[v]`: n.
+    Diag(u32),
+    /// `[a, b]`: r, c.
+    Outer(u32, u32),
+    /// `[v]`
+    Skew,
+    /// `[a, b]`
+    Qmul,
+    /// `[q]`
+    Qconj,
+    /// `[q, v]`
+    Qrot,
+    /// `[q]`
+    Dcm,
+    /// `[c]`
+    QuatOf,
+    /// `[xs, ys, x]`, n breakpoints; the wiring's aux slot keeps the last interval.
+    Interp(u32),
+}
+
+impl Kind {
+    /// True when the op can fault.
+    pub(super) fn fallible(self) -> bool {
+        match self {
+            Kind::Map(f, _) => f.fallible(),
+            Kind::Bin(f) => f.fallible(),
+            Kind::Arith2(f, g, _) => f.fallible() || g.fallible(),
+            Kind::Axpy3 { div, .. } => div,
+            Kind::PowInt(n) => n < 0,
+            Kind::PowHalf | Kind::DivN(_) | Kind::Inv(_) => true,
+            _ => false,
+        }
+    }
+
+    /// Working slots the op needs right after its output (so its output is always a
+    /// temporary of its own).
+    pub(super) fn scratch_len(self) -> usize {
+        match self {
+            Kind::Inv(n) | Kind::Det(n) if n > 3 => (n as usize) * (n as usize),
+            _ => 0,
+        }
+    }
+
+    /// Working slots the op keeps between calls, anywhere.
+    pub(super) fn aux_len(self) -> usize {
+        match self {
+            Kind::Interp(_) => 1,
+            _ => 0,
+        }
+    }
+}
+
+/// Where an op reads and writes.
+pub(super) struct Wiring<'a> {
+    /// First slot of each argument.
+    pub args: &'a [usize],
+    /// First slot of the output (followed by `scratch_len` working slots).
+    pub out: usize,
+    /// First aux slot.
+    pub aux: usize,
+    /// For `Concat`: the copies `(from, to, len)` that remain (parts that were computed in
+    /// place are not listed).
+    pub copies: &'a [(usize, usize, usize)],
+}
+
+// ---------------------------------------------------------------------------------------
+// Slot access helpers
+// ---------------------------------------------------------------------------------------
+
+#[inline(always)]
+fn get<const N: usize>(s: &[f64], at: usize) -> [f64; N] {
+    let mut a = [0.0; N];
+    a.copy_from_slice(&s[at..at + N]);
+    a
+}
+
+#[inline(always)]
+fn put<const N: usize>(s: &mut [f64], at: usize, v: [f64; N]) {
+    s[at..at + N].copy_from_slice(&v);
+}
+
+/// Record a fault's value in the last slot and make the stop.
+#[cold]
+#[inline(never)]
+fn raise(s: &mut [f64], code: FaultCode) -> Stop {
+    if let Some(last) = s.last_mut() {
+        *last = code.value;
+    }
+    Stop::Fault(code.kind)
+}
+
+/// An input of a general op, relative to the split around the output.
+#[derive(Clone, Copy)]
+struct In {
+    after: bool,
+    start: usize,
+    len: usize,
+}
+
+fn input(arg: usize, len: usize, out: usize, out_len: usize) -> In {
+    if arg + len <= out {
+        In {
+            after: false,
+            start: arg,
+            len,
+        }
+    } else {
+        In {
+            after: true,
+            start: arg - (out + out_len),
+            len,
+        }
+    }
+}
+
+#[inline(always)]
+fn view<'a>(before: &'a [f64], after: &'a [f64], i: In) -> &'a [f64] {
+    if i.after {
+        &after[i.start..i.start + i.len]
+    } else {
+        &before[i.start..i.start + i.len]
+    }
+}
+
+#[inline(always)]
+fn split_out(s: &mut [f64], out: usize, len: usize) -> (&[f64], &mut [f64], &[f64]) {
+    let (before, rest) = s.split_at_mut(out);
+    let (o, after) = rest.split_at_mut(len);
+    (before, o, after)
+}
+
+// ---------------------------------------------------------------------------------------
+// Generic makers
+// ---------------------------------------------------------------------------------------
+
+fn map_op<F>(f: F, n: usize, a: usize, o: usize) -> Closure
+where
+    F: Fn(f64) -> f64 + Copy + Send + Sync + 'static,
+{
+    match n {
+        1 => Box::new(move |s| {
+            s[o] = f(s[a]);
+            Ok(())
+        }),
+        3 => Box::new(move |s| {
+            let x = get::<3>(s, a);
+            put(s, o, [f(x[0]), f(x[1]), f(x[2])]);
+            Ok(())
+        }),
+        _ => Box::new(move |s| {
+            for i in 0..n {
+                s[o + i] = f(s[a + i]);
+            }
+            Ok(())
+        }),
+    }
+}
+
+fn try_map_op<F>(f: F, n: usize, a: usize, o: usize) -> Closure
+where
+    F: Fn(f64) -> Result<f64, FaultCode> + Copy + Send + Sync + 'static,
+{
+    match n {
+        1 => Box::new(move |s| match f(s[a]) {
+            Ok(y) => {
+                s[o] = y;
+                Ok(())
+            }
+            Err(code) => Err(raise(s, code)),
+        }),
+        _ => Box::new(move |s| {
+            for i in 0..n {
+                match f(s[a + i]) {
+                    Ok(y) => s[o + i] = y,
+                    Err(code) => return Err(raise(s, code)),
+                }
+            }
+            Ok(())
+        }),
+    }
+}
+
+fn bin_op<F>(f: F, a: usize, b: usize, o: usize) -> Closure
+where
+    F: Fn(f64, f64) -> f64 + Copy + Send + Sync + 'static,
+{
+    Box::new(move |s| {
+        s[o] = f(s[a], s[b]);
+        Ok(())
+    })
+}
+
+fn try_bin_op<F>(f: F, a: usize, b: usize, o: usize) -> Closure
+where
+    F: Fn(f64, f64) -> Result<f64, FaultCode> + Copy + Send + Sync + 'static,
+{
+    Box::new(move |s| match f(s[a], s[b]) {
+        Ok(y) => {
+            s[o] = y;
+            Ok(())
+        }
+        Err(code) => Err(raise(s, code)),
+    })
+}
+
+fn map_closure(f: MapFn, n: usize, a: usize, o: usize) -> Closure {
+    use MapFn::*;
+    match f {
+        Neg => map_op(|x: f64| -x, n, a, o),
+        Not => map_op(|x: f64| kernels::truth(x == 0.0), n, a, o),
+        Abs => map_op(f64::abs, n, a, o),
+        Sign => map_op(kernels::sign, n, a, o),
+        Floor => map_op(f64::floor, n, a, o),
+        Ceil => map_op(f64::ceil, n, a, o),
+        Round => map_op(f64::round, n, a, o),
+        Cbrt => map_op(f64::cbrt, n, a, o),
+        Exp => map_op(f64::exp, n, a, o),
+        Sin => map_op(f64::sin, n, a, o),
+        Cos => map_op(f64::cos, n, a, o),
+        Tan => map_op(f64::tan, n, a, o),
+        Atan => map_op(f64::atan, n, a, o),
+        Sinh => map_op(f64::sinh, n, a, o),
+        Cosh => map_op(f64::cosh, n, a, o),
+        Tanh => map_op(f64::tanh, n, a, o),
+        Sqrt => try_map_op(kernels::sqrt, n, a, o),
+        Log => try_map_op(kernels::log, n, a, o),
+        Log10 => try_map_op(kernels::log10, n, a, o),
+        Asin => try_map_op(kernels::asin, n, a, o),
+        Acos => try_map_op(kernels::acos, n, a, o),
+    }
+}
+
+fn bin_closure(f: BinFn, a: usize, b: usize, o: usize) -> Closure {
+    use BinFn::*;
+    match f {
+        Add => bin_op(|x, y| x + y, a, b, o),
+        Sub => bin_op(|x, y| x - y, a, b, o),
+        Mul => bin_op(|x, y| x * y, a, b, o),
+        Div => try_bin_op(kernels::div, a, b, o),
+        Pow => try_bin_op(kernels::pow, a, b, o),
+        Atan2 => bin_op(f64::atan2, a, b, o),
+        Hypot => bin_op(f64::hypot, a, b, o),
+        Rem => try_bin_op(kernels::rem, a, b, o),
+        Mod => try_bin_op(kernels::modulo, a, b, o),
+        Min => bin_op(kernels::min, a, b, o),
+        Max => bin_op(kernels::max, a, b, o),
+        And => bin_op(|x, y| kernels::truth(x != 0.0 && y != 0.0), a, b, o),
+        Or => bin_op(|x, y| kernels::truth(x != 0.0 || y != 0.0), a, b, o),
+        Eq => bin_op(|x, y| kernels::truth(x == y), a, b, o),
+        Ne => bin_op(|x, y| kernels::truth(x != y), a, b, o),
+        Lt => bin_op(|x, y| kernels::truth(x < y), a, b, o),
+        Le => bin_op(|x, y| kernels::truth(x <= y), a, b, o),
+        Gt => bin_op(|x, y| kernels::truth(x > y), a, b, o),
+        Ge => bin_op(|x, y| kernels::truth(x >= y), a, b, o),
+    }
+}
+
+fn arith2_closure(f: BinFn, g: BinFn, left: bool, args: [usize; 3], o: usize) -> Closure {
+    fn make<F, G>(f: F, g: G, left: bool, [a, b, c]: [usize; 3], o: usize) -> Closure
+    where
+        F: Fn(f64, f64) -> Result<f64, FaultCode> + Copy + Send + Sync + 'static,
+        G: Fn(f64, f64) -> Result<f64, FaultCode> + Copy + Send + Sync + 'static,
+    {
+        if left {
+            Box::new(move |s| {
+                let t = match f(s[a], s[b]) {
+                    Ok(t) => t,
+                    Err(code) => return Err(raise(s, code)),
+                };
+                match g(t, s[c]) {
+                    Ok(y) => {
+                        s[o] = y;
+                        Ok(())
+                    }
+                    Err(code) => Err(raise(s, code)),
+                }
+            })
+        } else {
+            Box::new(move |s| {
+                let t = match f(s[a], s[b]) {
+                    Ok(t) => t,
+                    Err(code) => return Err(raise(s, code)),
+                };
+                match g(s[c], t) {
+                    Ok(y) => {
+                        s[o] = y;
+                        Ok(())
+                    }
+                    Err(code) => Err(raise(s, code)),
+                }
+            })
+        }
+    }
+    fn plus(x: f64, y: f64) -> Result<f64, FaultCode> {
+        Ok(x + y)
+    }
+    fn minus(x: f64, y: f64) -> Result<f64, FaultCode> {
+        Ok(x - y)
+    }
+    fn times(x: f64, y: f64) -> Result<f64, FaultCode> {
+        Ok(x * y)
+    }
+    macro_rules! outer {
+        ($f:expr) => {
+            match g {
+                BinFn::Add => make($f, plus, left, args, o),
+                BinFn::Sub => make($f, minus, left, args, o),
+                BinFn::Mul => make($f, times, left, args, o),
+                _ => make($f, kernels::div, left, args, o),
+            }
+        };
+    }
+    match f {
+        BinFn::Add => outer!(plus),
+        BinFn::Sub => outer!(minus),
+        BinFn::Mul => outer!(times),
+        _ => outer!(kernels::div),
+    }
+}
+
+fn copy_closure(n: usize, a: usize, o: usize) -> Closure {
+    match n {
+        1 => Box::new(move |s| {
+            s[o] = s[a];
+            Ok(())
+        }),
+        3 => Box::new(move |s| {
+            let x = get::<3>(s, a);
+            put(s, o, x);
+            Ok(())
+        }),
+        _ => Box::new(move |s| {
+            s.copy_within(a..a + n, o);
+            Ok(())
+        }),
+    }
+}
+
+fn concat_closure(copies: &[(usize, usize, usize)]) -> Closure {
+    if copies.iter().all(|c| c.2 == 1) {
+        match *copies {
+            [(a, x, _), (b, y, _)] => {
+                return Box::new(move |s| {
+                    let (va, vb) = (s[a], s[b]);
+                    s[x] = va;
+                    s[y] = vb;
+                    Ok(())
+                });
+            }
+            [(a, x, _), (b, y, _), (c, z, _)] => {
+                return Box::new(move |s| {
+                    let (va, vb, vc) = (s[a], s[b], s[c]);
+                    s[x] = va;
+                    s[y] = vb;
+                    s[z] = vc;
+                    Ok(())
+                });
+            }
+            [(a, x, _), (b, y, _), (c, z, _), (d, w, _)] => {
+                return Box::new(move |s| {
+                    let (va, vb, vc, vd) = (s[a], s[b], s[c], s[d]);
+                    s[x] = va;
+                    s[y] = vb;
+                    s[z] = vc;
+                    s[w] = vd;
+                    Ok(())
+                });
+            }
+            _ => {}
+        }
+    }
+    let copies: Box<[(usize, usize, usize)]> = copies.into();
+    Box::new(move |s| {
+        for &(from, to, len) in copies.iter() {
+            if len == 1 {
+                s[to] = s[from];
+            } else {
+                s.copy_within(from..from + len, to);
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The closure of one op. The compiler has checked that every index the closure will touch
+/// lies in the slot vector and that the output does not overlap an input.
+pub(super) fn build(kind: Kind, w: &Wiring) -> Closure {
+    let arg = |i: usize| w.args.get(i).copied().unwrap_or(0);
+    let (a, b, c) = (arg(0), arg(1), arg(2));
+    let o = w.out;
+    match kind {
+        Kind::Map(f, n) => map_closure(f, n as usize, a, o),
+        Kind::Bin(f) => bin_closure(f, a, b, o),
+        Kind::Arith2(f, g, left) => arith2_closure(f, g, left, [a, b, c], o),
+        Kind::Axpy3 { sub, div, left } => Box::new(move |s| {
+            let f = s[a];
+            let v = get::<3>(s, b);
+            let y = get::<3>(s, c);
+            let t = if div {
+                if f == 0.0 {
+                    return Err(raise(s, FaultCode::new(FaultKind::DivisionByZero, v[0])));
+                }
+                [v[0] / f, v[1] / f, v[2] / f]
+            } else {
+                [f * v[0], f * v[1], f * v[2]]
+            };
+            let out = match (sub, left) {
+                (false, _) => [t[0] + y[0], t[1] + y[1], t[2] + y[2]],
+                (true, true) => [t[0] - y[0], t[1] - y[1], t[2] - y[2]],
+                (true, false) => [y[0] - t[0], y[1] - t[1], y[2] - t[2]],
+            };
+            put(s, o, out);
+            Ok(())
+        }),
+        Kind::PowInt(n) => pow_int_closure(n, a, o),
+        Kind::PowHalf => try_map_op(kernels::pow_half, 1, a, o),
+        Kind::AddN(n) => elementwise(n as usize, a, b, o, |x: f64, y: f64| x + y),
+        Kind::SubN(n) => elementwise(n as usize, a, b, o, |x: f64, y: f64| x - y),
+        Kind::Scale(n) => scale_closure(n as usize, a, b, o),
+        Kind::DivN(n) => div_closure(n as usize, a, b, o),
+        Kind::MinMax(is_max, _) => {
+            let args: Box<[usize]> = w.args.into();
+            let f = if is_max { kernels::max } else { kernels::min };
+            Box::new(move |s| {
+                let mut acc = s[args[0]];
+                for &i in args.iter().skip(1) {
+                    acc = f(acc, s[i]);
+                }
+                s[o] = acc;
+                Ok(())
+            })
+        }
+        Kind::Clamp => Box::new(move |s| {
+            s[o] = kernels::clamp(s[a], s[b], s[c]);
+            Ok(())
+        }),
+        Kind::Select(n) => select_closure(n as usize, a, b, c, o),
+        Kind::Concat(_) => concat_closure(w.copies),
+        Kind::Copy(n) => copy_closure(n as usize, a, o),
+        Kind::MatVec(r, k) => mat_vec_closure(r as usize, k as usize, a, b, o),
+        Kind::MatTVec(r, k) => mat_t_vec_closure(r as usize, k as usize, a, b, o),
+        Kind::MatMat(r, k, cols) => mat_mat_closure(r as usize, k as usize, cols as usize, a, b, o),
+        Kind::Norm(n) => match n {
+            3 => Box::new(move |s| {
+                s[o] = kernels::norm3(&get::<3>(s, a));
+                Ok(())
+            }),
+            _ => {
+                let n = n as usize;
+                Box::new(move |s| {
+                    s[o] = kernels::norm(&s[a..a + n]);
+                    Ok(())
+                })
+            }
+        },
+        Kind::Dot(n) => match n {
+            3 => Box::new(move |s| {
+                s[o] = kernels::dot3(&get::<3>(s, a), &get::<3>(s, b));
+                Ok(())
+            }),
+            _ => {
+                let n = n as usize;
+                Box::new(move |s| {
+                    s[o] = kernels::dot(&s[a..a + n], &s[b..b + n]);
+                    Ok(())
+                })
+            }
+        },
+        Kind::Cross => Box::new(move |s| {
+            let v = kernels::cross3(&get::<3>(s, a), &get::<3>(s, b));
+            put(s, o, v);
+            Ok(())
+        }),
+        Kind::Normalize(n) => match n {
+            3 => Box::new(move |s| {
+                let v = kernels::normalize3(&get::<3>(s, a));
+                put(s, o, v);
+                Ok(())
+            }),
+            _ => {
+                let n = n as usize;
+                let ia = input(a, n, o, n);
+                Box::new(move |s| {
+                    let (before, out, after) = split_out(s, o, n);
+                    kernels::normalize(view(before, after, ia), out);
+                    Ok(())
+                })
+            }
+        },
+        Kind::Transpose(r, cols) => {
+            let (r, cols) = (r as usize, cols as usize);
+            if r == 3 && cols == 3 {
+                Box::new(move |s| {
+                    let m = get::<9>(s, a);
+                    put(s, o, [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]);
+                    Ok(())
+                })
+            } else {
+                let len = r * cols;
+                let ia = input(a, len, o, len);
+                Box::new(move |s| {
+                    let (before, out, after) = split_out(s, o, len);
+                    kernels::transpose(view(before, after, ia), r, cols, out);
+                    Ok(())
+                })
+            }
+        }
+        Kind::Inv(n) => inv_closure(n as usize, a, o),
+        Kind::Det(n) => det_closure(n as usize, a, o),
+        Kind::Trace(n) => {
+            let n = n as usize;
+            Box::new(move |s| {
+                s[o] = kernels::trace(&s[a..a + n * n], n);
+                Ok(())
+            })
+        }
+        Kind::Diag(n) => {
+            let n = n as usize;
+            let len = n * n;
+            let ia = input(a, n, o, len);
+            Box::new(move |s| {
+                let (before, out, after) = split_out(s, o, len);
+                kernels::diag(view(before, after, ia), out);
+                Ok(())
+            })
+        }
+        Kind::Outer(r, cols) => {
+            let (r, cols) = (r as usize, cols as usize);
+            let len = r * cols;
+            let (ia, ib) = (input(a, r, o, len), input(b, cols, o, len));
+            Box::new(move |s| {
+                let (before, out, after) = split_out(s, o, len);
+                kernels::outer(view(before, after, ia), view(before, after, ib), out);
+                Ok(())
+            })
+        }
+        Kind::Skew => Box::new(move |s| {
+            let m = kernels::skew3(&get::<3>(s, a));
+            put(s, o, m);
+            Ok(())
+        }),
+        Kind::Qmul => Box::new(move |s| {
+            let q = kernels::qmul(&get::<4>(s, a), &get::<4>(s, b));
+            put(s, o, q);
+            Ok(())
+        }),
+        Kind::Qconj => Box::new(move |s| {
+            let q = kernels::qconj(&get::<4>(s, a));
+            put(s, o, q);
+            Ok(())
+        }),
+        Kind::Qrot => Box::new(move |s| {
+            let v = kernels::qrot(&get::<4>(s, a), &get::<3>(s, b));
+            put(s, o, v);
+            Ok(())
+        }),
+        Kind::Dcm => Box::new(move |s| {
+            let m = kernels::dcm(&get::<4>(s, a));
+            put(s, o, m);
+            Ok(())
+        }),
+        Kind::QuatOf => Box::new(move |s| {
+            let q = kernels::quat_of_dcm(&get::<9>(s, a));
+            put(s, o, q);
+            Ok(())
+        }),
+        Kind::Interp(n) => {
+            let n = n as usize;
+            let hint = w.aux;
+            Box::new(move |s| {
+                let mut last = s[hint] as usize;
+                let y = kernels::interp(&s[a..a + n], &s[b..b + n], s[c], &mut last);
+                s[hint] = last as f64;
+                s[o] = y;
+                Ok(())
+            })
+        }
+    }
+}
+
+/// The compiled guard: go on when `(s[cond] != 0) == when`, else skip `len` steps.
+pub(super) fn guard(cond: usize, when: bool, len: u32) -> Closure {
+    Box::new(move |s| {
+        if (s[cond] != 0.0) == when {
+            Ok(())
+        } else {
+            Err(Stop::Skip(len))
+        }
+    })
+}
+
+fn pow_int_closure(n: i32, a: usize, o: usize) -> Closure {
+    // powi's repeated squaring gives x·x for 2 and x·(x·x) for 3 (its order): the same
+    // bits as `kernels::pow_int`, without the call.
+    match n {
+        2 => Box::new(move |s| {
+            let x = s[a];
+            s[o] = x * x;
+            Ok(())
+        }),
+        3 => Box::new(move |s| {
+            let x = s[a];
+            s[o] = x * (x * x);
+            Ok(())
+        }),
+        _ if n >= 0 => Box::new(move |s| {
+            s[o] = s[a].powi(n);
+            Ok(())
+        }),
+        _ => Box::new(move |s| match kernels::pow_int(s[a], n) {
+            Ok(y) => {
+                s[o] = y;
+                Ok(())
+            }
+            Err(code) => Err(raise(s, code)),
+        }),
+    }
+}
+
+fn elementwise<F>(n: usize, a: usize, b: usize, o: usize, f: F) -> Closure
+where
+    F: Fn(f64, f64) -> f64 + Copy + Send + Sync + 'static,
+{
+    match n {
+        1 => bin_op(f, a, b, o),
+        3 => Box::new(move |s| {
+            let x = get::<3>(s, a);
+            let y = get::<3>(s, b);
+            put(s, o, [f(x[0], y[0]), f(x[1], y[1]), f(x[2], y[2])]);
+            Ok(())
+        }),
+        4 => Box::new(move |s| {
+            let x = get::<4>(s, a);
+            let y = get::<4>(s, b);
+            put(
+                s,
+                o,
+                [f(x[0], y[0]), f(x[1], y[1]), f(x[2], y[2]), f(x[3], y[3])],
+            );
+            Ok(())
+        }),
+        _ => Box::new(move |s| {
+            for i in 0..n {
+                s[o + i] = f(s[a + i], s[b + i]);
+            }
+            Ok(())
+        }),
+    }
+}
+
+fn scale_closure(n: usize, k: usize, x: usize, o: usize) -> Closure {
+    match n {
+        1 => bin_op(|k, x| k * x, k, x, o),
+        3 => Box::new(move |s| {
+            let f = s[k];
+            let v = get::<3>(s, x);
+            put(s, o, [f * v[0], f * v[1], f * v[2]]);
+            Ok(())
+        }),
+        4 => Box::new(move |s| {
+            let f = s[k];
+            let v = get::<4>(s, x);
+            put(s, o, [f * v[0], f * v[1], f * v[2], f * v[3]]);
+            Ok(())
+        }),
+        _ => Box::new(move |s| {
+            let f = s[k];
+            for i in 0..n {
+                s[o + i] = f * s[x + i];
+            }
+            Ok(())
+        }),
+    }
+}
+
+fn div_closure(n: usize, x: usize, k: usize, o: usize) -> Closure {
+    match n {
+        3 => Box::new(move |s| {
+            let d = s[k];
+            let v = get::<3>(s, x);
+            if d == 0.0 {
+                return Err(raise(s, FaultCode::new(FaultKind::DivisionByZero, v[0])));
+            }
+            put(s, o, [v[0] / d, v[1] / d, v[2] / d]);
+            Ok(())
+        }),
+        _ => Box::new(move |s| {
+            let d = s[k];
+            if d == 0.0 {
+                let first = s[x];
+                return Err(raise(s, FaultCode::new(FaultKind::DivisionByZero, first)));
+            }
+            for i in 0..n {
+                s[o + i] = s[x + i] / d;
+            }
+            Ok(())
+        }),
+    }
+}
+
+fn select_closure(n: usize, c: usize, a: usize, b: usize, o: usize) -> Closure {
+    match n {
+        1 => Box::new(move |s| {
+            s[o] = if s[c] != 0.0 { s[a] } else { s[b] };
+            Ok(())
+        }),
+        3 => Box::new(move |s| {
+            let from = if s[c] != 0.0 { a } else { b };
+            let v = get::<3>(s, from);
+            put(s, o, v);
+            Ok(())
+        }),
+        _ => Box::new(move |s| {
+            let from = if s[c] != 0.0 { a } else { b };
+            s.copy_within(from..from + n, o);
+            Ok(())
+        }),
+    }
+}
+
+fn mat_vec_closure(r: usize, k: usize, m: usize, v: usize, o: usize) -> Closure {
+    if r == 3 && k == 3 {
+        return Box::new(move |s| {
+            let y = kernels::mat3_vec3(&get::<9>(s, m), &get::<3>(s, v));
+            put(s, o, y);
+            Ok(())
+        });
+    }
+    let (im, iv) = (input(m, r * k, o, r), input(v, k, o, r));
+    Box::new(move |s| {
+        let (before, out, after) = split_out(s, o, r);
+        kernels::mat_vec(view(before, after, im), view(before, after, iv), out);
+        Ok(())
+    })
+}
+
+fn mat_t_vec_closure(r: usize, k: usize, m: usize, v: usize, o: usize) -> Closure {
+    if r == 3 && k == 3 {
+        return Box::new(move |s| {
+            let y = kernels::mat3t_vec3(&get::<9>(s, m), &get::<3>(s, v));
+            put(s, o, y);
+            Ok(())
+        });
+    }
+    // General sizes: transpose on the fly, in the order of `mat_vec` of the transpose.
+    Box::new(move |s| {
+        for j in 0..k {
+            let mut sum = s[m + j] * s[v];
+            for i in 1..r {
+                sum += s[m + i * k + j] * s[v + i];
+            }
+            s[o + j] = sum;
+        }
+        Ok(())
+    })
+}
+
+fn mat_mat_closure(r: usize, k: usize, c: usize, a: usize, b: usize, o: usize) -> Closure {
+    if r == 3 && k == 3 && c == 3 {
+        return Box::new(move |s| {
+            let m = kernels::mat3_mat3(&get::<9>(s, a), &get::<9>(s, b));
+            put(s, o, m);
+            Ok(())
+        });
+    }
+    let len = r * c;
+    let (ia, ib) = (input(a, r * k, o, len), input(b, k * c, o, len));
+    Box::new(move |s| {
+        let (before, out, after) = split_out(s, o, len);
+        kernels::mat_mat(
+            view(before, after, ia),
+            view(before, after, ib),
+            r,
+            k,
+            c,
+            out,
+        );
+        Ok(())
+    })
+}
+
+fn inv_closure(n: usize, a: usize, o: usize) -> Closure {
+    if n == 3 {
+        return Box::new(move |s| match kernels::inv3(&get::<9>(s, a)) {
+            Ok(m) => {
+                put(s, o, m);
+                Ok(())
+            }
+            Err(code) => Err(raise(s, code)),
+        });
+    }
+    let len = n * n;
+    let scratch = if n > 3 { len } else { 0 };
+    let ia = input(a, len, o, len + scratch);
+    Box::new(move |s| {
+        let (before, out, after) = split_out(s, o, len + scratch);
+        let (out, work) = out.split_at_mut(len);
+        match kernels::inv(view(before, after, ia), n, out, work) {
+            Ok(()) => Ok(()),
+            Err(code) => Err(raise(s, code)),
+        }
+    })
+}
+
+fn det_closure(n: usize, a: usize, o: usize) -> Closure {
+    match n {
+        3 => Box::new(move |s| {
+            s[o] = kernels::det3(&get::<9>(s, a));
+            Ok(())
+        }),
+        0..=2 => Box::new(move |s| {
+            s[o] = kernels::det(&s[a..a + n * n], n, &mut []);
+            Ok(())
+        }),
+        _ => {
+            let len = n * n;
+            let ia = input(a, len, o, 1 + len);
+            Box::new(move |s| {
+                let (before, out, after) = split_out(s, o, 1 + len);
+                let (value, work) = out.split_at_mut(1);
+                value[0] = kernels::det(view(before, after, ia), n, work);
+                Ok(())
+            })
+        }
+    }
+}
