@@ -52,6 +52,9 @@ enum Format {
     Json,
 }
 
+/// Most diagnostics rendered for a terminal in one run.
+const MAX_RENDERED: usize = 500;
+
 /// Reads source files from the disk.
 pub struct DiskLoader;
 
@@ -91,8 +94,17 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
     let analysis = front::analyze(&DiskLoader, &roots);
     match format {
         Format::Human => {
-            let text = render_human(analysis.sources(), &analysis.diagnostics, 100);
+            // Beyond a few hundred, more reports help no one and rendering each costs a
+            // scan of its file; the JSON format lists every one.
+            let shown = analysis.diagnostics.len().min(MAX_RENDERED);
+            let text = render_human(analysis.sources(), &analysis.diagnostics[..shown], 100);
             let _ = std::io::stderr().write_all(text.as_bytes());
+            if analysis.diagnostics.len() > shown {
+                eprintln!(
+                    "… and {} more diagnostics not shown; `blk check --format json` lists them all",
+                    analysis.diagnostics.len() - shown
+                );
+            }
             let errors = analysis.diagnostics.iter().filter(|d| d.is_error()).count();
             let warnings = analysis.diagnostics.len() - errors;
             if errors > 0 || warnings > 0 {

@@ -14,7 +14,7 @@ struct Report {
     message: String,
     code: String,
     severity: miette::Severity,
-    source: NamedSource<String>,
+    source: NamedSource<std::sync::Arc<str>>,
     labels: Vec<LabeledSpan>,
     help: Option<String>,
     related: Vec<Report>,
@@ -62,10 +62,43 @@ impl miette::Diagnostic for Report {
     }
 }
 
-fn named_source(sources: &SourceMap, file: FileId) -> NamedSource<String> {
+/// The file's text, shared: 50 000 diagnostics on one big file must not copy it 50 000 times.
+fn named_source(sources: &SourceMap, file: FileId) -> NamedSource<std::sync::Arc<str>> {
     match sources.get(file) {
-        Some(source) => NamedSource::new(source.name.clone(), source.text.to_string()),
-        None => NamedSource::new("<unknown>", String::new()),
+        Some(source) => NamedSource::new(source.name.clone(), source.text.clone()),
+        None => NamedSource::new("<unknown>", std::sync::Arc::from("")),
+    }
+}
+
+/// Lines longer than this are not shown as snippets (the renderer cannot lay them out);
+/// the diagnostic names the position instead.
+const MAX_SNIPPET_LINE: usize = 2_000;
+
+fn line_too_long(sources: &SourceMap, span: Span) -> bool {
+    let Some(file) = sources.get(span.file) else {
+        return false;
+    };
+    let text = file.text.as_bytes();
+    let start = (span.start as usize).min(text.len());
+    let line_start = text[..start]
+        .iter()
+        .rposition(|byte| *byte == b'\n')
+        .map_or(0, |index| index + 1);
+    let line_end = text[start..]
+        .iter()
+        .position(|byte| *byte == b'\n')
+        .map_or(text.len(), |index| start + index);
+    line_end - line_start > MAX_SNIPPET_LINE
+}
+
+/// "file:line:column" (one-based), for diagnostics shown without a snippet.
+fn position(sources: &SourceMap, span: Span) -> String {
+    match sources.get(span.file) {
+        Some(file) => {
+            let at = file.line_col(span.start);
+            format!("{}:{}:{}", file.name, at.line + 1, at.column + 1)
+        }
+        None => String::new(),
     }
 }
 
@@ -81,6 +114,13 @@ fn source_span(sources: &SourceMap, span: Span) -> SourceSpan {
 
 fn to_report(sources: &SourceMap, diagnostic: &Diagnostic) -> Report {
     let file = diagnostic.span().file;
+    if diagnostic
+        .labels
+        .iter()
+        .any(|label| line_too_long(sources, label.span))
+    {
+        return plain_report(sources, diagnostic);
+    }
     let mut labels = Vec::new();
     let mut related = Vec::new();
     for label in &diagnostic.labels {
@@ -135,6 +175,29 @@ fn to_report(sources: &SourceMap, diagnostic: &Diagnostic) -> Report {
     }
 }
 
+/// A report without a snippet: the message with the position of each label.
+fn plain_report(sources: &SourceMap, diagnostic: &Diagnostic) -> Report {
+    let mut help_lines: Vec<String> = diagnostic
+        .labels
+        .iter()
+        .map(|label| format!("at {}: {}", position(sources, label.span), label.message))
+        .collect();
+    help_lines.extend(diagnostic.notes.iter().map(|note| format!("note: {note}")));
+    help_lines.extend(diagnostic.help.clone());
+    Report {
+        message: diagnostic.message.clone(),
+        code: diagnostic.code.as_str().to_string(),
+        severity: match diagnostic.severity {
+            Severity::Error => miette::Severity::Error,
+            Severity::Warning => miette::Severity::Warning,
+        },
+        source: NamedSource::new("", std::sync::Arc::from("")),
+        labels: Vec::new(),
+        help: Some(help_lines.join("\n")),
+        related: Vec::new(),
+    }
+}
+
 /// Render diagnostics for a terminal without colour, at a fixed width.
 pub fn render_human(sources: &SourceMap, diagnostics: &[Diagnostic], width: usize) -> String {
     let handler = GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor())
@@ -143,7 +206,16 @@ pub fn render_human(sources: &SourceMap, diagnostics: &[Diagnostic], width: usiz
     let mut out = String::new();
     for diagnostic in diagnostics {
         let report = to_report(sources, diagnostic);
-        if handler.render_report(&mut out, &report).is_err() {
+        // The renderer is a dependency: should it ever panic on odd input, print the
+        // diagnostic plainly rather than crash.
+        let mut rendered = String::new();
+        let ok = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            handler.render_report(&mut rendered, &report).is_ok()
+        }))
+        .unwrap_or(false);
+        if ok {
+            out.push_str(&rendered);
+        } else {
             out.push_str(&format!(
                 "{}: {}\n",
                 diagnostic.code.as_str(),

@@ -10,9 +10,6 @@ use crate::syntax::{self, ast};
 /// Largest source file accepted, in bytes.
 pub const MAX_FILE_BYTES: usize = 64 * 1024 * 1024;
 
-/// Deepest chain of imports followed.
-const MAX_IMPORT_DEPTH: usize = 128;
-
 /// How the front end reads files: the CLI reads the disk, the language server its open
 /// buffers first.
 pub trait SourceLoader {
@@ -50,6 +47,9 @@ pub struct Loaded {
     /// Lexer, parser and loading diagnostics.
     pub diagnostics: Vec<Diagnostic>,
 }
+
+/// A `use` item of a file: its item index, what it imports from, its span.
+type UseItem = (usize, ast::UseSource, Span);
 
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Visit {
@@ -186,12 +186,9 @@ impl Loader<'_> {
     }
 
     /// Depth-first over `use` items; a `use` of a file still on the stack is a cycle.
-    fn visit(&mut self, id: FileId) {
-        if self.stack.len() >= MAX_IMPORT_DEPTH {
-            return;
-        }
-        self.visits[id.0 as usize] = Visit::Active;
-        let uses: Vec<(usize, ast::UseSource, Span)> = self.loaded.files[id.0 as usize]
+    /// The `use` items of a loaded file: (item index, source, span).
+    fn uses_of(&self, id: FileId) -> Vec<UseItem> {
+        self.loaded.files[id.0 as usize]
             .items
             .iter()
             .enumerate()
@@ -199,8 +196,26 @@ impl Loader<'_> {
                 ast::Item::Use(use_item) => Some((index, use_item.source.clone(), use_item.span)),
                 _ => None,
             })
-            .collect();
-        for (index, source, span) in uses {
+            .collect()
+    }
+
+    /// Depth-first over `use` items, iteratively (an import chain may be long); a `use`
+    /// of a file still on the path is a cycle. `self.stack` holds the path: each ancestor
+    /// with the span of its `use` that led on.
+    fn visit(&mut self, root: FileId) {
+        self.visits[root.0 as usize] = Visit::Active;
+        let mut frames: Vec<(FileId, Vec<UseItem>, usize)> = vec![(root, self.uses_of(root), 0)];
+        while let Some((id, uses, next)) = frames.last_mut() {
+            let id = *id;
+            let Some((index, source, span)) = uses.get(*next).cloned() else {
+                self.visits[id.0 as usize] = Visit::Done;
+                frames.pop();
+                if !frames.is_empty() {
+                    self.stack.pop();
+                }
+                continue;
+            };
+            *next += 1;
             let Some(target) = self.import_target(id, &source) else {
                 continue;
             };
@@ -211,11 +226,11 @@ impl Loader<'_> {
             }
             if self.visits[target.0 as usize] == Visit::Unvisited {
                 self.stack.push((id, span));
-                self.visit(target);
-                self.stack.pop();
+                self.visits[target.0 as usize] = Visit::Active;
+                let target_uses = self.uses_of(target);
+                frames.push((target, target_uses, 0));
             }
         }
-        self.visits[id.0 as usize] = Visit::Done;
     }
 
     fn report_cycle(&mut self, target: FileId, span: Span) {

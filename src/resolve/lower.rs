@@ -174,12 +174,13 @@ impl<'l> Lowering<'l> {
         for index in 0..file_count {
             let file = FileId(index as u32);
             let mut scope: Vec<(String, ItemRef)> = Vec::new();
+            // Name → position in `scope`; the scans would be quadratic in big files.
+            let mut positions: HashMap<String, usize> = HashMap::new();
             for item in self.own_items(file) {
                 let name = self.item_name(item).clone();
-                if let Some((_, previous)) =
-                    scope.iter().find(|(existing, _)| *existing == name.name)
-                {
-                    let previous_span = self.item_name(*previous).span;
+                if let Some(position) = positions.get(&name.name) {
+                    let previous = scope[*position].1;
+                    let previous_span = self.item_name(previous).span;
                     self.diagnostics.push(
                         Diagnostic::new(
                             Code::DuplicateDefinition,
@@ -192,21 +193,27 @@ impl<'l> Lowering<'l> {
                     );
                     continue;
                 }
+                positions.insert(name.name.clone(), scope.len());
                 scope.push((name.name.clone(), item));
             }
             let own_count = scope.len();
             let mut globbed: Vec<(String, ItemRef)> = Vec::new();
+            let mut globbed_names: std::collections::HashSet<String> =
+                std::collections::HashSet::new();
             for &(item_index, target) in &self.loaded.imports[index] {
                 let ast::Item::Use(use_item) = &self.loaded.files[index].items[item_index] else {
                     continue;
                 };
                 let target_items = self.own_items(target);
+                let target_index: HashMap<String, ItemRef> = target_items
+                    .iter()
+                    .map(|item| (self.item_name(*item).name.clone(), *item))
+                    .collect();
                 match &use_item.names {
                     ast::UseNames::All => {
                         for item in target_items {
                             let name = self.item_name(item).name.clone();
-                            if !scope.iter().any(|(existing, _)| *existing == name)
-                                && !globbed.iter().any(|(existing, _)| *existing == name)
+                            if !positions.contains_key(&name) && globbed_names.insert(name.clone())
                             {
                                 globbed.push((name, item));
                             }
@@ -214,11 +221,7 @@ impl<'l> Lowering<'l> {
                     }
                     ast::UseNames::Some(names) => {
                         for wanted in names {
-                            let Some(item) = target_items
-                                .iter()
-                                .copied()
-                                .find(|item| self.item_name(*item).name == wanted.name)
-                            else {
+                            let Some(item) = target_index.get(wanted.name.as_str()).copied() else {
                                 let candidates: Vec<String> = target_items
                                     .iter()
                                     .map(|item| self.item_name(*item).name.clone())
@@ -250,10 +253,7 @@ impl<'l> Lowering<'l> {
                                 self.diagnostics.push(diagnostic);
                                 continue;
                             };
-                            if let Some(position) = scope
-                                .iter()
-                                .position(|(existing, _)| *existing == wanted.name)
-                            {
+                            if let Some(position) = positions.get(&wanted.name).copied() {
                                 let (_, previous) = scope[position];
                                 if previous == item {
                                     continue;
@@ -281,17 +281,17 @@ impl<'l> Lowering<'l> {
                             });
                             self.used_imports
                                 .push((file, wanted.name.clone(), wanted.span, false));
+                            positions.insert(wanted.name.clone(), scope.len());
                             scope.push((wanted.name.clone(), item));
                         }
                     }
                 }
             }
             // Names defined or imported explicitly win over glob imports.
-            let explicit: Vec<String> = scope.iter().map(|(name, _)| name.clone()).collect();
             scope.extend(
                 globbed
                     .into_iter()
-                    .filter(|(name, _)| !explicit.contains(name)),
+                    .filter(|(name, _)| !positions.contains_key(name)),
             );
             self.program.scopes[index] = FileScope::new(scope);
         }
@@ -852,7 +852,10 @@ impl<'l> Lowering<'l> {
     }
 
     fn unknown_instance(&mut self, block: BlockId, name: &Ident) {
-        if self.program.blocks[block.index()].poisoned.contains(&name.name) {
+        if self.program.blocks[block.index()]
+            .poisoned
+            .contains(&name.name)
+        {
             return;
         }
         let candidates: Vec<String> = self.program.blocks[block.index()]

@@ -33,6 +33,9 @@ pub(super) struct FixedStepper {
     stage: Vec<f64>,
     /// The last accepted step `(t_start, t_end, h)`, if any.
     last: Option<(f64, f64, f64)>,
+    /// `(t_end, k)` when the last step ended on grid point k (so the next plan needs no
+    /// rounding).
+    grid_end: Option<(f64, f64)>,
 }
 
 /// Where the next step ends and with what step size.
@@ -40,6 +43,8 @@ struct Plan {
     t_end: f64,
     h: f64,
     reached_limit: bool,
+    /// The grid index of `t_end`, when it is (within the snap) a grid point.
+    grid_index: Option<f64>,
 }
 
 impl FixedStepper {
@@ -57,6 +62,7 @@ impl FixedStepper {
             k4: buffer(),
             stage: buffer(),
             last: None,
+            grid_end: None,
         }
     }
 
@@ -64,31 +70,40 @@ impl FixedStepper {
     /// comes first or lies within `GRID_SNAP·dt` of the grid point.
     fn plan(&self, origin: f64, t: f64, t_limit: f64) -> Plan {
         let dt = self.dt;
-        let position = (t - origin) / dt;
-        let nearest = position.round();
-        let (index, on_grid) = if (position - nearest).abs() <= GRID_SNAP {
-            (nearest, true)
-        } else {
-            (position.floor(), false)
+        let (index, on_grid) = match self.grid_end {
+            Some((t_end, index)) if t_end == t => (index, true),
+            _ => {
+                let position = (t - origin) / dt;
+                let nearest = position.round();
+                if (position - nearest).abs() <= GRID_SNAP {
+                    (nearest, true)
+                } else {
+                    (position.floor(), false)
+                }
+            }
         };
-        let t_grid = origin + (index + 1.0) * dt;
+        let next = index + 1.0;
+        let t_grid = origin + next * dt;
         if (t_grid - t_limit).abs() <= GRID_SNAP * dt {
             Plan {
                 t_end: t_limit,
                 h: if on_grid { dt } else { t_limit - t },
                 reached_limit: true,
+                grid_index: Some(next),
             }
         } else if t_grid > t_limit {
             Plan {
                 t_end: t_limit,
                 h: t_limit - t,
                 reached_limit: true,
+                grid_index: None,
             }
         } else {
             Plan {
                 t_end: t_grid,
                 h: if on_grid { dt } else { t_grid - t },
                 reached_limit: false,
+                grid_index: Some(next),
             }
         }
     }
@@ -107,6 +122,7 @@ impl FixedStepper {
             t_end,
             h,
             reached_limit,
+            grid_index,
         } = self.plan(origin, t_start, t_limit);
         self.last = None;
         self.x_start.copy_from_slice(x);
@@ -122,6 +138,7 @@ impl FixedStepper {
         x.copy_from_slice(&self.x_end);
         *t = t_end;
         self.last = Some((t_start, t_end, h));
+        self.grid_end = grid_index.map(|index| (t_end, index));
         stats.accepted_steps += 1;
         Ok(StepInfo {
             t_prev: t_start,

@@ -421,6 +421,11 @@ impl Integrator {
 
 /// The first non-finite (NaN or infinite) entry of `x`, if any.
 pub fn check_finite(x: &[f64]) -> Result<(), usize> {
+    // A test without early exit first (it vectorizes: this runs after every step), then the
+    // search for the index only when something is wrong.
+    if x.iter().fold(true, |all, value| all & value.is_finite()) {
+        return Ok(());
+    }
     match x.iter().position(|value| !value.is_finite()) {
         Some(index) => Err(index),
         None => Ok(()),

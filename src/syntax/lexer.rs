@@ -473,6 +473,22 @@ impl<'t> Shaper<'t> {
     }
 
     fn lex_error(&mut self, error: LexError, token: RawToken) {
+        // A run of invalid characters is one diagnostic, not one per character.
+        if error == LexError::Invalid
+            && let Some((_, Tok::Error, last_end)) = self.out.last_mut()
+            && *last_end == token.start
+        {
+            *last_end = token.end;
+            if let Some(last) = self.diagnostics.last_mut()
+                && last.code == Code::InvalidToken
+                && let Some(label) = last.labels.first_mut()
+                && label.span.end as usize == token.start
+            {
+                label.span.end = token.end as u32;
+                label.message = "these characters start no token".to_string();
+            }
+            return;
+        }
         let (code, message, label) = match error {
             LexError::Invalid => {
                 let shown = self.slice(&token).chars().next().map(|c| format!("{c:?}"));
@@ -833,6 +849,7 @@ impl<'t> Shaper<'t> {
             shaper: self,
             in_type,
             errors: Vec::new(),
+            depth: 0,
         };
         let parsed = parser.product();
         let errors = std::mem::take(&mut parser.errors);
@@ -858,6 +875,8 @@ struct UnitParser<'s, 't> {
     shaper: &'s mut Shaper<'t>,
     in_type: bool,
     errors: Vec<Diagnostic>,
+    /// Open parentheses: bounded, since the parser recurses on them.
+    depth: usize,
 }
 
 type Factors = (Vec<UnitFactor>, usize, usize);
@@ -984,9 +1003,15 @@ impl UnitParser<'_, '_> {
             Ok(Raw::LParen)
                 if self.in_type || self.shaper.position > 0 && self.after_operator() =>
             {
+                if self.depth >= 16 {
+                    self.error(token.start, token.end, "unit parentheses nested too deeply");
+                    return None;
+                }
                 let saved = self.shaper.position;
                 self.shaper.position += 1;
+                self.depth += 1;
                 let inner = self.product();
+                self.depth -= 1;
                 match (inner, self.peek(0)) {
                     (Some((factors, _, _)), Some(close)) if close.kind == Ok(Raw::RParen) => {
                         self.shaper.position += 1;
