@@ -151,6 +151,8 @@ codes! {
         "Perturbations are `normal(mean, sd)`, `uniform(low, high)` or `list([v1, v2, …])`; the values carry the unit of the perturbed param.";
     SettingTwice = "S006", Error, "setting given twice",
         "A `sim` or `dispersion` gives the same setting twice, or a dispersion varies the same param twice. Keep one.";
+    RunFault = "S101", Error, "run-time fault",
+        "The run stopped: a signal became NaN or infinite, a square root or arc sine left its domain, a matrix was singular, … The message names the time, the block instance and the equation; the rows logged so far are kept, marked partial.";
     UnusedLet = "W001", Warning, "unused let",
         "A `let` binding that nothing reads: the block computes it for nobody. Remove it, or name it with a leading `_` to keep it for logging.";
     UnusedOutput = "W002", Warning, "unused instance output",

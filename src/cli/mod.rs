@@ -5,6 +5,7 @@
 //! This is the terminal edge: the only place besides `lsp` that renders diagnostics.
 
 mod render;
+mod run;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -36,6 +37,20 @@ enum Command {
         /// Output format of the diagnostics.
         #[arg(long, value_enum, default_value_t = Format::Human)]
         format: Format,
+    },
+    /// Run a sim: write its logged signals as CSV, optionally plot them.
+    Run {
+        /// The model file.
+        file: PathBuf,
+        /// Which sim (needed when the file has several).
+        #[arg(long)]
+        sim: Option<String>,
+        /// Output CSV (default: `<sim>.csv`).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Also plot the logged signals (`.svg` or `.png`).
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
     /// Print the long explanation of a diagnostic code (e.g. `blk explain U001`).
     Explain {
@@ -80,6 +95,12 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Check { files, format } => check(&files, format),
         Command::Explain { code } => explain(&code),
+        Command::Run {
+            file,
+            sim,
+            output,
+            plot,
+        } => run::run(&file, sim.as_deref(), output.as_deref(), plot.as_deref()),
     }
 }
 

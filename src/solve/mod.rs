@@ -22,6 +22,7 @@ mod dopri;
 pub mod events;
 mod fixed;
 mod radau;
+pub mod run;
 #[cfg(test)]
 mod tests;
 

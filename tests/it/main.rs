@@ -4,3 +4,4 @@ mod corpus;
 mod docs;
 mod fixtures;
 mod robustness;
+mod run;

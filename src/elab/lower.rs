@@ -1,0 +1,1322 @@
+//! Lowering a checked sim to a flat model: walk the instance tree from the sim's model,
+//! fold params, allocate slots (states first, then their derivatives, then the rest),
+//! turn every equation of every instance into a flat equation, and order them.
+
+use std::collections::HashMap;
+
+use super::flat::*;
+use crate::base::{Code, Diagnostic, Span};
+use crate::check::Checked;
+use crate::check::consteval::{self, ConstEnv, Value};
+use crate::check::types::{Shape, Ty, read_unit, show_unit};
+use crate::resolve::Builtin;
+use crate::resolve::hir::*;
+use crate::syntax::ast::{BinOp, StudyKind, UnaryOp};
+
+/// Most instances elaborated.
+const MAX_NODES: usize = 1_000_000;
+
+/// One logged column.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogColumn {
+    /// Column name (`body.pos.x`).
+    pub name: String,
+    /// Unit shown in the header.
+    pub unit: String,
+    /// The value written is `slots[slot] / scale` (scale of the column unit to SI).
+    pub scale: f64,
+    /// The slot.
+    pub slot: usize,
+}
+
+/// How to run the model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunPlan {
+    /// Solver name (`rk4`) and its settings in SI.
+    pub solver: (String, Vec<(String, f64)>),
+    /// Start time, s.
+    pub start: f64,
+    /// Stop time, s.
+    pub stop: f64,
+    /// `stop when a < b` (or `>`, …): the slot holding the crossing signal `a - b`, and
+    /// whether the run stops when it rises through zero (`>`, `>=`) or falls (`<`, `<=`).
+    pub stop_when: Option<(usize, bool)>,
+    /// Logging interval, s (`None`: every step).
+    pub every: Option<f64>,
+    /// Logged columns (time first is implicit).
+    pub columns: Vec<LogColumn>,
+    /// Seed.
+    pub seed: u64,
+}
+
+/// A sim ready to compile and run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Elaborated {
+    /// The flat model.
+    pub model: FlatModel,
+    /// Settings and logging.
+    pub plan: RunPlan,
+}
+
+struct Node {
+    block: BlockId,
+    path: String,
+    /// Param values (constant flat expressions), by local index.
+    params: Vec<Option<FlatExpr>>,
+    /// Loop variable values.
+    loop_values: HashMap<LocalId, f64>,
+    /// Slots of the block's signals, by local index.
+    slots: Vec<Option<SlotRange>>,
+    /// Children per instance (one for a single instance, n for an array).
+    children: Vec<Vec<usize>>,
+    /// The node that instantiates this one and the instance/element there.
+    parent: Option<usize>,
+}
+
+struct Lowering<'p> {
+    program: &'p Program,
+    checked: &'p Checked,
+    nodes: Vec<Node>,
+    diagnostics: Vec<Diagnostic>,
+}
+
+/// Elaborate a sim.
+pub fn elaborate(
+    program: &Program,
+    checked: &Checked,
+    sim: StudyId,
+) -> Result<Elaborated, Vec<Diagnostic>> {
+    let study = &program.studies[sim.index()];
+    let fail = |message: &str, span: Span| {
+        vec![Diagnostic::new(
+            Code::MissingSetting,
+            message.to_string(),
+            span,
+            "here",
+        )]
+    };
+    if study.kind != StudyKind::Sim {
+        return Err(fail("not a sim", study.name.span));
+    }
+    let mut model_instance = None;
+    let mut settings: HashMap<&str, &Expr> = HashMap::new();
+    let mut stop_when = None;
+    let mut logs: Vec<(&LogEntry, Option<&Expr>)> = Vec::new();
+    for stmt in &study.stmts {
+        match stmt {
+            StudyStmt::Setting { key, value, .. } => {
+                if let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind) {
+                    model_instance = Some(instance.as_ref());
+                }
+                settings.insert(key.name.as_str(), value);
+            }
+            StudyStmt::When { cond, .. } => stop_when = Some(cond),
+            StudyStmt::Directive { entries, every, .. } => {
+                logs.extend(entries.iter().map(|entry| (entry, every.as_ref())))
+            }
+            StudyStmt::Vary { .. } => {}
+        }
+    }
+    let Some(instance) = model_instance else {
+        return Err(fail("the sim has no model", study.name.span));
+    };
+    let Some(root_block) = instance.block else {
+        return Err(fail("the model's block is unknown", instance.span));
+    };
+    let mut lowering = Lowering {
+        program,
+        checked,
+        nodes: Vec::new(),
+        diagnostics: Vec::new(),
+    };
+    let root_args: Vec<(LocalId, FlatExpr)> = instance
+        .args
+        .iter()
+        .filter_map(|arg| Some((arg.target?, lowering.constant_expr(&arg.value, None)?)))
+        .collect();
+    lowering.build(root_block, "model".to_string(), &root_args, None, 0);
+    if !lowering.diagnostics.is_empty() {
+        return Err(lowering.diagnostics);
+    }
+    let mut slot_count = 0u32;
+    lowering.allocate(&mut slot_count);
+    let model = lowering.equations(slot_count, instance);
+    let constant = |name: &str, default: f64| -> f64 {
+        settings
+            .get(name)
+            .and_then(|value| {
+                consteval::eval(
+                    value,
+                    ConstEnv {
+                        program,
+                        block: None,
+                        locals: None,
+                    },
+                )
+            })
+            .and_then(|value| value.scalar())
+            .unwrap_or(default)
+    };
+    let solver = match settings.get("solver").map(|value| &value.kind) {
+        Some(ExprKind::Apply { name, args }) => {
+            let values = args
+                .iter()
+                .filter_map(|(name, value)| {
+                    Some((
+                        name.as_ref()?.name.clone(),
+                        consteval::eval(
+                            value,
+                            ConstEnv {
+                                program,
+                                block: None,
+                                locals: None,
+                            },
+                        )?
+                        .scalar()?,
+                    ))
+                })
+                .collect();
+            (name.name.clone(), values)
+        }
+        _ => return Err(fail("the sim has no solver", study.name.span)),
+    };
+    let mut columns = Vec::new();
+    for (entry, _) in &logs {
+        lowering.columns(entry, &mut columns);
+    }
+    let every = logs
+        .iter()
+        .find_map(|(_, every)| *every)
+        .and_then(|every| {
+            consteval::eval(
+                every,
+                ConstEnv {
+                    program,
+                    block: None,
+                    locals: None,
+                },
+            )
+        })
+        .and_then(|v| v.scalar());
+    let mut model = model;
+    let stop_when = match stop_when.map(|cond| &cond.kind) {
+        Some(ExprKind::Compare { op, lhs, rhs }) => {
+            let (Some(lhs), Some(rhs)) = (lowering.expr(lhs, 0), lowering.expr(rhs, 0)) else {
+                return Err(lowering.diagnostics);
+            };
+            let slot = model.slot_count;
+            model.slot_count += 1;
+            let origin = Origin {
+                instance: "sim".to_string(),
+                what: "stop when".to_string(),
+                span: study.span,
+            };
+            model.equations.push(FlatEquation {
+                target: SlotRange {
+                    start: slot as u32,
+                    shape: Shape::Scalar,
+                },
+                expr: FlatExpr::Binary(BinOp::Sub, Box::new(lhs), Box::new(rhs)),
+                origin,
+            });
+            let rising = matches!(op, BinOp::Gt | BinOp::Ge);
+            Some((slot, rising))
+        }
+        Some(_) => {
+            let span = stop_when.map(|cond| cond.span).unwrap_or(study.span);
+            return Err(vec![
+                Diagnostic::new(
+                    Code::InvalidArgument,
+                    "`stop when` runs on a comparison in this version",
+                    span,
+                    "not a comparison",
+                )
+                .with_help("write `stop when model.h < 0 m`"),
+            ]);
+        }
+        None => None,
+    };
+    if !lowering.diagnostics.is_empty() {
+        return Err(lowering.diagnostics);
+    }
+    let plan = RunPlan {
+        solver,
+        start: constant("start", 0.0),
+        stop: constant("stop", 0.0),
+        stop_when,
+        every,
+        columns,
+        seed: constant("seed", 0.0) as u64,
+    };
+    Ok(Elaborated { model, plan })
+}
+
+impl Lowering<'_> {
+    fn ty(&self, block: BlockId, local: LocalId) -> Option<&Ty> {
+        self.checked
+            .block_types
+            .get(block.index())?
+            .locals
+            .get(local.index())?
+            .as_ref()
+    }
+
+    /// A constant flat expression from a constant hir expression (folded where possible).
+    fn constant_expr(&mut self, expr: &Expr, node: Option<usize>) -> Option<FlatExpr> {
+        let (block, values) = match node {
+            Some(node) => (Some(self.nodes[node].block), self.param_values(node)),
+            None => (None, Vec::new()),
+        };
+        let env = ConstEnv {
+            program: self.program,
+            block,
+            locals: node.map(|_| values.as_slice()),
+        };
+        if let Some(value) = consteval::eval(expr, env) {
+            return Some(match value {
+                Value::Scalar(x) => FlatExpr::Const(vec![x], Shape::Scalar),
+                Value::Bool(b) => FlatExpr::Const(vec![f64::from(u8::from(b))], Shape::Bool),
+                Value::Vector(values) => {
+                    let n = values.len() as u32;
+                    FlatExpr::Const(values, Shape::Vector(n))
+                }
+            });
+        }
+        match node {
+            Some(node) => self.expr(expr, node),
+            None => None,
+        }
+    }
+
+    /// Known scalar/vector values of a node's params and loop variables, for folding.
+    fn param_values(&self, node: usize) -> Vec<Option<Value>> {
+        let node = &self.nodes[node];
+        let block = self.program.block(node.block);
+        (0..block.locals.len())
+            .map(|index| {
+                if let Some(value) = node.loop_values.get(&LocalId(index as u32)) {
+                    return Some(Value::Scalar(*value));
+                }
+                match node.params.get(index)? {
+                    Some(FlatExpr::Const(values, Shape::Scalar)) => {
+                        values.first().map(|v| Value::Scalar(*v))
+                    }
+                    Some(FlatExpr::Const(values, Shape::Vector(_))) => {
+                        Some(Value::Vector(values.clone()))
+                    }
+                    _ => None,
+                }
+            })
+            .collect()
+    }
+
+    fn build(
+        &mut self,
+        block_id: BlockId,
+        path: String,
+        args: &[(LocalId, FlatExpr)],
+        parent: Option<usize>,
+        depth: usize,
+    ) -> usize {
+        let block = self.program.block(block_id);
+        let id = self.nodes.len();
+        self.nodes.push(Node {
+            block: block_id,
+            path,
+            params: vec![None; block.locals.len()],
+            loop_values: HashMap::new(),
+            slots: vec![None; block.locals.len()],
+            children: Vec::new(),
+            parent,
+        });
+        if self.nodes.len() > MAX_NODES || depth > crate::check::MAX_DEPTH {
+            self.diagnostics.push(Diagnostic::new(
+                Code::LimitExceeded,
+                "the model is too large to elaborate",
+                block.span,
+                "here",
+            ));
+            return id;
+        }
+        if block.native {
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::NativeBody,
+                    format!(
+                        "native block `{}` has no implementation in this version",
+                        block.name.name
+                    ),
+                    block.name.span,
+                    "no primitive behind it",
+                )
+                .with_help("native primitives arrive with the back end's primitive library"),
+            );
+        }
+        // Params: arguments, else defaults, in declaration order (repeated so that a default
+        // may use a param declared after it).
+        for _ in 0..2 {
+            for (index, local) in block.locals.iter().enumerate() {
+                if local.kind != LocalKind::Param || self.nodes[id].params[index].is_some() {
+                    continue;
+                }
+                let value = match args.iter().find(|(target, _)| target.index() == index) {
+                    Some((_, value)) => Some(value.clone()),
+                    None => local
+                        .value
+                        .as_ref()
+                        .and_then(|default| self.constant_expr(default, Some(id))),
+                };
+                let shape = self.ty(block_id, LocalId(index as u32)).map(|ty| ty.shape);
+                self.nodes[id].params[index] = value.map(|value| match (value, shape) {
+                    (FlatExpr::Const(values, _), Some(shape))
+                        if values.len() == shape.slot_count() =>
+                    {
+                        FlatExpr::Const(values, shape)
+                    }
+                    (value, _) => value,
+                });
+            }
+        }
+        for (index, instance) in block.instances.iter().enumerate() {
+            let mut children = Vec::new();
+            let Some(child_block) = instance.block else {
+                self.nodes[id].children.push(children);
+                continue;
+            };
+            let elements: Vec<Option<f64>> = match &instance.array {
+                None => vec![None],
+                Some(array) => self.iterate(id, array).into_iter().map(Some).collect(),
+            };
+            for (position, element) in elements.into_iter().enumerate() {
+                if let (Some(array), Some(value)) = (&instance.array, element) {
+                    self.nodes[id].loop_values.insert(array.var, value);
+                }
+                let child_args: Vec<(LocalId, FlatExpr)> = instance
+                    .args
+                    .iter()
+                    .filter(|arg| {
+                        arg.target.is_some_and(|target| {
+                            self.program.block(child_block).local(target).kind == LocalKind::Param
+                        })
+                    })
+                    .filter_map(|arg| {
+                        Some((arg.target?, self.constant_expr(&arg.value, Some(id))?))
+                    })
+                    .collect();
+                let base = &self.nodes[id].path;
+                let child_path = if instance.array.is_some() {
+                    format!("{base}.{}[{}]", instance.name.name, position + 1)
+                } else {
+                    format!("{base}.{}", instance.name.name)
+                };
+                let child = self.build(child_block, child_path, &child_args, Some(id), depth + 1);
+                children.push(child);
+            }
+            if let Some(array) = &instance.array {
+                self.nodes[id].loop_values.remove(&array.var);
+            }
+            let _ = index;
+            self.nodes[id].children.push(children);
+        }
+        id
+    }
+
+    fn iterate(&mut self, node: usize, array: &ArraySpec) -> Vec<f64> {
+        let values = self.param_values(node);
+        let env = ConstEnv {
+            program: self.program,
+            block: Some(self.nodes[node].block),
+            locals: Some(&values),
+        };
+        match &array.iter.kind {
+            ExprKind::Range { lo, hi } => match (
+                consteval::eval(lo, env).and_then(|v| v.scalar()),
+                consteval::eval(hi, env).and_then(|v| v.scalar()),
+            ) {
+                (Some(lo), Some(hi)) if hi >= lo && hi - lo < MAX_NODES as f64 => {
+                    (0..=((hi - lo) as u64)).map(|k| lo + k as f64).collect()
+                }
+                _ => Vec::new(),
+            },
+            _ => match consteval::eval(&array.iter, env) {
+                Some(Value::Vector(values)) => values,
+                _ => Vec::new(),
+            },
+        }
+    }
+
+    fn allocate(&mut self, slot_count: &mut u32) {
+        let mut states = Vec::new();
+        for node in 0..self.nodes.len() {
+            let block = self.program.block(self.nodes[node].block);
+            for (index, local) in block.locals.iter().enumerate() {
+                if local.kind == LocalKind::State {
+                    states.push((node, index));
+                }
+            }
+        }
+        let place = |this: &mut Self, node: usize, index: usize, count: &mut u32| {
+            let block = this.nodes[node].block;
+            let Some(shape) = this.ty(block, LocalId(index as u32)).map(|ty| ty.shape) else {
+                return;
+            };
+            this.nodes[node].slots[index] = Some(SlotRange {
+                start: *count,
+                shape,
+            });
+            *count += shape.slot_count() as u32;
+        };
+        for (node, index) in &states {
+            place(self, *node, *index, slot_count);
+        }
+        // Derivatives follow the states in the same order.
+        *slot_count *= 2;
+        for node in 0..self.nodes.len() {
+            let block = self.program.block(self.nodes[node].block);
+            for (index, local) in block.locals.iter().enumerate() {
+                if matches!(
+                    local.kind,
+                    LocalKind::Input | LocalKind::Output | LocalKind::Let
+                ) {
+                    place(self, node, index, slot_count);
+                }
+            }
+        }
+    }
+
+    fn signal_unit(&self, node: usize, local: LocalId) -> String {
+        let Some(ty) = self.ty(self.nodes[node].block, local) else {
+            return String::new();
+        };
+        let unit = self.resolved_unit(node, &ty.unit);
+        let text = show_unit(&unit, &|_| "?".to_string());
+        if text == "1" {
+            String::new()
+        } else {
+            text.split(' ').next().unwrap_or("").to_string()
+        }
+    }
+
+    /// A unit in terms of a node's unit parameters, made concrete along its path.
+    fn resolved_unit(&self, node: usize, unit: &crate::units::UnitTerm) -> crate::units::UnitTerm {
+        // Walk up: each parent's instance_units give the child's unit params.
+        let mut chain = Vec::new();
+        let mut current = node;
+        while let Some(parent) = self.nodes[current].parent {
+            let instance = self.nodes[parent]
+                .children
+                .iter()
+                .position(|children| children.contains(&current))
+                .unwrap_or(0);
+            chain.push((parent, instance));
+            current = parent;
+        }
+        let mut unit = unit.clone();
+        for (parent, instance) in chain {
+            let block = self.nodes[parent].block;
+            let Some(terms) = self
+                .checked
+                .block_types
+                .get(block.index())
+                .and_then(|types| types.instance_units.get(instance))
+            else {
+                break;
+            };
+            unit = crate::check::infer::substitute_terms(&unit, terms).unwrap_or(unit);
+        }
+        unit
+    }
+
+    fn equations(&mut self, slot_count: u32, root: &Instance) -> FlatModel {
+        let mut equations: Vec<FlatEquation> = Vec::new();
+        let mut initial: Vec<FlatEquation> = Vec::new();
+        let mut states = Vec::new();
+        let mut signals = Vec::new();
+        // States fill slots 0..n (allocated first); their derivatives n..2n.
+        let state_total: u32 = (0..self.nodes.len())
+            .flat_map(|node| {
+                let block = self.program.block(self.nodes[node].block);
+                block
+                    .locals
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, local)| local.kind == LocalKind::State)
+                    .map(move |(index, _)| (node, index))
+                    .collect::<Vec<_>>()
+            })
+            .filter_map(|(node, index)| {
+                self.nodes[node].slots[index].map(|slots| slots.len() as u32)
+            })
+            .sum();
+        let _ = slot_count;
+        let mut driven: std::collections::HashSet<(usize, LocalId)> =
+            std::collections::HashSet::new();
+        for node in 0..self.nodes.len() {
+            let block = self.program.block(self.nodes[node].block);
+            let path = self.nodes[node].path.clone();
+            let origin = |what: String, span: Span| Origin {
+                instance: path.clone(),
+                what,
+                span,
+            };
+            for (index, local) in block.locals.iter().enumerate() {
+                let local_id = LocalId(index as u32);
+                let Some(slots) = self.nodes[node].slots[index] else {
+                    continue;
+                };
+                let signal = FlatSignal {
+                    path: format!("{path}.{}", local.name.name),
+                    slots,
+                    unit: self.signal_unit(node, local_id),
+                    span: local.name.span,
+                };
+                match local.kind {
+                    LocalKind::State => {
+                        states.push(signal.clone());
+                        if let Some(value) = &local.value
+                            && let Some(expr) = self.expr(value, node)
+                        {
+                            initial.push(FlatEquation {
+                                target: slots,
+                                expr,
+                                origin: origin(format!("initial {}", local.name.name), local.span),
+                            });
+                        }
+                    }
+                    LocalKind::Let => {
+                        if let Some(value) = &local.value
+                            && let Some(expr) = self.expr(value, node)
+                        {
+                            equations.push(FlatEquation {
+                                target: slots,
+                                expr,
+                                origin: origin(local.name.name.clone(), local.span),
+                            });
+                        }
+                    }
+                    _ => {}
+                }
+                signals.push(signal);
+            }
+            for equation in &block.equations {
+                let Some(expr) = self.expr(&equation.value, node) else {
+                    continue;
+                };
+                match &equation.target {
+                    Target::Output(local) => {
+                        if let Some(slots) = self.nodes[node].slots[local.index()] {
+                            equations.push(FlatEquation {
+                                target: slots,
+                                expr,
+                                origin: origin(
+                                    block.local(*local).name.name.clone(),
+                                    equation.span,
+                                ),
+                            });
+                        }
+                    }
+                    Target::Der(local) => {
+                        if let Some(slots) = self.nodes[node].slots[local.index()] {
+                            let target = SlotRange {
+                                start: slots.start + state_total,
+                                shape: slots.shape,
+                            };
+                            equations.push(FlatEquation {
+                                target,
+                                expr,
+                                origin: origin(
+                                    format!("der {}", block.local(*local).name.name),
+                                    equation.span,
+                                ),
+                            });
+                        }
+                    }
+                    Target::InstanceInput {
+                        instance,
+                        index,
+                        port,
+                        ..
+                    } => {
+                        let element = index
+                            .as_deref()
+                            .and_then(|index| self.index_value(index, node))
+                            .map(|k| k.saturating_sub(1))
+                            .unwrap_or(0);
+                        let Some(&child) = self.nodes[node]
+                            .children
+                            .get(instance.index())
+                            .and_then(|children| children.get(element))
+                        else {
+                            continue;
+                        };
+                        if let Some(slots) = self.nodes[child].slots[port.index()] {
+                            driven.insert((child, *port));
+                            let what = format!(
+                                "{}.{}",
+                                block.instances[instance.index()].name.name,
+                                self.program
+                                    .block(self.nodes[child].block)
+                                    .local(*port)
+                                    .name
+                                    .name
+                            );
+                            equations.push(FlatEquation {
+                                target: slots,
+                                expr,
+                                origin: origin(what, equation.span),
+                            });
+                        }
+                    }
+                }
+            }
+            // Instance arguments that drive inputs, per element.
+            for (instance_index, instance) in block.instances.iter().enumerate() {
+                let children = self.nodes[node]
+                    .children
+                    .get(instance_index)
+                    .cloned()
+                    .unwrap_or_default();
+                for (position, child) in children.iter().enumerate() {
+                    if let (Some(array), Some(values)) = (
+                        &instance.array,
+                        instance
+                            .array
+                            .as_ref()
+                            .map(|array| self.iterate(node, array)),
+                    ) && let Some(value) = values.get(position)
+                    {
+                        self.nodes[node].loop_values.insert(array.var, *value);
+                    }
+                    for arg in &instance.args {
+                        let Some(target) = arg.target else { continue };
+                        if self
+                            .program
+                            .block(self.nodes[*child].block)
+                            .local(target)
+                            .kind
+                            != LocalKind::Input
+                        {
+                            continue;
+                        }
+                        let Some(expr) = self.expr(&arg.value, node) else {
+                            continue;
+                        };
+                        if let Some(slots) = self.nodes[*child].slots[target.index()] {
+                            driven.insert((*child, target));
+                            equations.push(FlatEquation {
+                                target: slots,
+                                expr,
+                                origin: origin(
+                                    format!("{}.{}", instance.name.name, arg.name.name),
+                                    arg.value.span,
+                                ),
+                            });
+                        }
+                    }
+                }
+                if let Some(array) = &instance.array {
+                    self.nodes[node].loop_values.remove(&array.var);
+                }
+            }
+        }
+        // Inputs not driven: root arguments, else defaults.
+        for node in 0..self.nodes.len() {
+            let block = self.program.block(self.nodes[node].block);
+            for (index, local) in block.locals.iter().enumerate() {
+                let local_id = LocalId(index as u32);
+                if local.kind != LocalKind::Input || driven.contains(&(node, local_id)) {
+                    continue;
+                }
+                let Some(slots) = self.nodes[node].slots[index] else {
+                    continue;
+                };
+                let value = if node == 0 {
+                    root.args
+                        .iter()
+                        .find(|arg| arg.target == Some(local_id))
+                        .map(|arg| &arg.value)
+                } else {
+                    None
+                };
+                let expr = match value {
+                    Some(value) => self.constant_expr(value, None),
+                    None => local
+                        .value
+                        .as_ref()
+                        .and_then(|default| self.expr(default, node)),
+                };
+                if let Some(expr) = expr {
+                    equations.push(FlatEquation {
+                        target: slots,
+                        expr,
+                        origin: Origin {
+                            instance: self.nodes[node].path.clone(),
+                            what: local.name.name.clone(),
+                            span: local.span,
+                        },
+                    });
+                }
+            }
+        }
+        let state_slots = slot_count_of(&states);
+        let equations = order(equations, state_slots * 2);
+        let (equations, initial, initial_order) = initial_order(equations, initial, state_slots);
+        let total = signals
+            .iter()
+            .map(|signal| signal.slots.start as usize + signal.slots.len())
+            .max()
+            .unwrap_or(0)
+            .max(state_slots * 2);
+        FlatModel {
+            slot_count: total,
+            state_count: state_slots,
+            states,
+            equations,
+            initial,
+            initial_order,
+            signals,
+        }
+    }
+
+    fn index_value(&self, index: &Expr, node: usize) -> Option<usize> {
+        let values = self.param_values(node);
+        let env = ConstEnv {
+            program: self.program,
+            block: Some(self.nodes[node].block),
+            locals: Some(&values),
+        };
+        let value = consteval::eval(index, env)?.scalar()?;
+        (value >= 1.0 && value.fract() == 0.0).then_some(value as usize)
+    }
+
+    fn unit_scale(&self, unit: &crate::syntax::ast::UnitExpr, node: usize) -> f64 {
+        let params = &self.program.block(self.nodes[node].block).unit_params;
+        read_unit(unit, params, &mut Vec::new())
+            .map(|read| read.scale)
+            .unwrap_or(1.0)
+    }
+
+    fn shape_of_local(&self, node: usize, local: LocalId) -> Option<Shape> {
+        self.ty(self.nodes[node].block, local).map(|ty| ty.shape)
+    }
+
+    /// Lower an expression of a node's block.
+    fn expr(&mut self, expr: &Expr, node: usize) -> Option<FlatExpr> {
+        let block_id = self.nodes[node].block;
+        Some(match &expr.kind {
+            ExprKind::Number { value, .. } => FlatExpr::Const(vec![*value], Shape::Scalar),
+            ExprKind::Bool(value) => {
+                FlatExpr::Const(vec![f64::from(u8::from(*value))], Shape::Bool)
+            }
+            ExprKind::BuiltinConst(Builtin::Time) => FlatExpr::Time,
+            ExprKind::BuiltinConst(_) => FlatExpr::Const(vec![std::f64::consts::PI], Shape::Scalar),
+            ExprKind::Const(_) => return self.constant_expr(expr, None),
+            ExprKind::Local(local) => {
+                if let Some(value) = self.nodes[node].loop_values.get(local) {
+                    return Some(FlatExpr::Const(vec![*value], Shape::Scalar));
+                }
+                match self.program.block(block_id).local(*local).kind {
+                    LocalKind::Param => {
+                        return self.nodes[node]
+                            .params
+                            .get(local.index())
+                            .cloned()
+                            .flatten();
+                    }
+                    _ => FlatExpr::Slots(
+                        self.nodes[node]
+                            .slots
+                            .get(local.index())
+                            .copied()
+                            .flatten()?,
+                    ),
+                }
+            }
+            ExprKind::InstancePort {
+                instance,
+                index,
+                port,
+            } => {
+                let element = index
+                    .as_deref()
+                    .and_then(|index| self.index_value(index, node))
+                    .map(|k| k - 1)
+                    .unwrap_or(0);
+                let child = *self.nodes[node]
+                    .children
+                    .get(instance.index())?
+                    .get(element)?;
+                FlatExpr::Slots(
+                    self.nodes[child]
+                        .slots
+                        .get(port.index())
+                        .copied()
+                        .flatten()?,
+                )
+            }
+            ExprKind::Path(path) => {
+                return self.path_slots(path).map(|(slots, offset)| match offset {
+                    Some(offset) => FlatExpr::Element(Box::new(FlatExpr::Slots(slots)), offset),
+                    None => FlatExpr::Slots(slots),
+                });
+            }
+            ExprKind::Field { base, field } => {
+                let offset = match field.name.as_str() {
+                    "x" => 0,
+                    "y" => 1,
+                    "z" => 2,
+                    _ => 3,
+                };
+                FlatExpr::Element(Box::new(self.expr(base, node)?), offset)
+            }
+            ExprKind::Index { base, indices } => {
+                let shape = self.shape_of(base, node)?;
+                let values: Vec<usize> = indices
+                    .iter()
+                    .map(|index| self.index_value(index, node))
+                    .collect::<Option<_>>()?;
+                let inner = Box::new(self.expr(base, node)?);
+                match (shape, values.as_slice()) {
+                    (Shape::Matrix(_, columns), [row, column]) => {
+                        FlatExpr::Element(inner, ((row - 1) * columns as usize + column - 1) as u32)
+                    }
+                    (Shape::Matrix(_, columns), [row]) => {
+                        FlatExpr::Row(inner, (*row - 1) as u32, columns)
+                    }
+                    (_, [element]) => FlatExpr::Element(inner, (*element - 1) as u32),
+                    _ => return None,
+                }
+            }
+            ExprKind::Call { func, args, .. } => FlatExpr::Call(
+                *func,
+                args.iter()
+                    .map(|arg| self.expr(arg, node))
+                    .collect::<Option<_>>()?,
+            ),
+            ExprKind::Unary { op, operand } => match op {
+                UnaryOp::Plus => return self.expr(operand, node),
+                _ => FlatExpr::Unary(*op, Box::new(self.expr(operand, node)?)),
+            },
+            ExprKind::Compare { op, lhs, rhs } => FlatExpr::Compare(
+                *op,
+                Box::new(self.expr(lhs, node)?),
+                Box::new(self.expr(rhs, node)?),
+            ),
+            ExprKind::Chain { first, rest } => {
+                if rest.first().is_some_and(|(op, _, _)| *op == BinOp::Pow) {
+                    let mut operands = vec![self.expr(first, node)?];
+                    for (_, _, operand) in rest {
+                        operands.push(self.expr(operand, node)?);
+                    }
+                    let mut value = operands.pop()?;
+                    while let Some(base) = operands.pop() {
+                        value = FlatExpr::Binary(BinOp::Pow, Box::new(base), Box::new(value));
+                    }
+                    value
+                } else {
+                    let mut value = self.expr(first, node)?;
+                    for (op, _, operand) in rest {
+                        value = FlatExpr::Binary(
+                            *op,
+                            Box::new(value),
+                            Box::new(self.expr(operand, node)?),
+                        );
+                    }
+                    value
+                }
+            }
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => FlatExpr::If(
+                Box::new(self.expr(cond, node)?),
+                Box::new(self.expr(then, node)?),
+                Box::new(self.expr(otherwise, node)?),
+            ),
+            ExprKind::Vector(elements) => {
+                let parts: Vec<FlatExpr> = elements
+                    .iter()
+                    .map(|element| self.expr(element, node))
+                    .collect::<Option<_>>()?;
+                let rows = elements.iter().map(|element| match &element.kind {
+                    ExprKind::Vector(inner) => Some(inner.len() as u32),
+                    _ => None,
+                });
+                let inner: Vec<Option<u32>> = rows.collect();
+                let shape = match inner.first().copied().flatten() {
+                    Some(columns) if inner.iter().all(|c| *c == Some(columns)) => {
+                        Shape::Matrix(elements.len() as u32, columns)
+                    }
+                    _ => Shape::Vector(elements.len() as u32),
+                };
+                FlatExpr::Concat(parts, shape)
+            }
+            ExprKind::Matrix(rows) => {
+                let columns = rows.first().map(Vec::len).unwrap_or(0) as u32;
+                let parts: Vec<FlatExpr> = rows
+                    .iter()
+                    .flatten()
+                    .map(|element| self.expr(element, node))
+                    .collect::<Option<_>>()?;
+                FlatExpr::Concat(parts, Shape::Matrix(rows.len() as u32, columns))
+            }
+            ExprKind::WithUnit { value, unit } => {
+                let scale = self.unit_scale(unit, node);
+                match self.expr(value, node)? {
+                    FlatExpr::Const(values, shape) => {
+                        FlatExpr::Const(values.into_iter().map(|v| v * scale).collect(), shape)
+                    }
+                    inner => FlatExpr::Binary(
+                        BinOp::Mul,
+                        Box::new(inner),
+                        Box::new(FlatExpr::Const(vec![scale], Shape::Scalar)),
+                    ),
+                }
+            }
+            _ => return None,
+        })
+    }
+
+    /// The shape of a value expression (for index offsets): locals and ports by their types.
+    fn shape_of(&self, expr: &Expr, node: usize) -> Option<Shape> {
+        match &expr.kind {
+            ExprKind::Local(local) => self.shape_of_local(node, *local),
+            ExprKind::InstancePort { instance, port, .. } => {
+                let block = self.program.block(self.nodes[node].block);
+                let child = block.instances.get(instance.index())?.block?;
+                self.ty(child, *port).map(|ty| ty.shape)
+            }
+            ExprKind::Matrix(rows) => Some(Shape::Matrix(
+                rows.len() as u32,
+                rows.first().map(Vec::len).unwrap_or(0) as u32,
+            )),
+            ExprKind::Vector(elements) => Some(Shape::Vector(elements.len() as u32)),
+            _ => None,
+        }
+    }
+
+    /// The slots of a study path, and the element offset of a component.
+    fn path_slots(&self, path: &SignalPath) -> Option<(SlotRange, Option<u32>)> {
+        let mut node = 0usize;
+        for step in &path.instances {
+            let element = match &step.index {
+                Some(index) => {
+                    consteval::eval(
+                        index,
+                        ConstEnv {
+                            program: self.program,
+                            block: None,
+                            locals: None,
+                        },
+                    )?
+                    .scalar()? as usize
+                        - 1
+                }
+                None => 0,
+            };
+            node = *self.nodes[node]
+                .children
+                .get(step.instance.index())?
+                .get(element)?;
+        }
+        let (_, local) = path.signal?;
+        let slots = self.nodes[node]
+            .slots
+            .get(local.index())
+            .copied()
+            .flatten()?;
+        let mut offset = None;
+        for component in &path.components {
+            offset = Some(match &component.kind {
+                ExprKind::Field { field, .. } => match field.name.as_str() {
+                    "x" => 0,
+                    "y" => 1,
+                    "z" => 2,
+                    _ => 3,
+                },
+                ExprKind::Index { indices, .. } => {
+                    let values: Vec<usize> = indices
+                        .iter()
+                        .map(|index| {
+                            consteval::eval(
+                                index,
+                                ConstEnv {
+                                    program: self.program,
+                                    block: None,
+                                    locals: None,
+                                },
+                            )
+                            .and_then(|v| v.scalar())
+                            .map(|v| v as usize)
+                        })
+                        .collect::<Option<_>>()?;
+                    match (slots.shape, values.as_slice()) {
+                        (Shape::Matrix(_, columns), [row, column]) => {
+                            ((row - 1) * columns as usize + column - 1) as u32
+                        }
+                        (_, [element]) => (*element - 1) as u32,
+                        _ => return None,
+                    }
+                }
+                _ => return None,
+            });
+        }
+        Some((slots, offset))
+    }
+
+    fn columns(&mut self, entry: &LogEntry, columns: &mut Vec<LogColumn>) {
+        let ExprKind::Path(path) = &entry.path.kind else {
+            return;
+        };
+        let Some((slots, offset)) = self.path_slots(path) else {
+            return;
+        };
+        let base = entry
+            .alias
+            .as_ref()
+            .map(|alias| alias.name.clone())
+            .unwrap_or_else(|| path.text.clone());
+        let (unit_text, scale) = match &entry.unit {
+            Some(unit) => (
+                unit.factors
+                    .iter()
+                    .map(|f| f.name.name.clone())
+                    .collect::<Vec<_>>()
+                    .join("*"),
+                read_unit(unit, &[], &mut Vec::new())
+                    .map(|read| read.scale)
+                    .unwrap_or(1.0),
+            ),
+            None => {
+                let node = self.node_of(path);
+                let unit = node
+                    .zip(path.signal)
+                    .map(|(node, (_, local))| self.signal_unit(node, local))
+                    .unwrap_or_default();
+                (unit, 1.0)
+            }
+        };
+        let unit_text = match &entry.unit {
+            Some(unit) => unit_source(unit).unwrap_or(unit_text),
+            None => unit_text,
+        };
+        if let Some(offset) = offset {
+            columns.push(LogColumn {
+                name: base,
+                unit: unit_text,
+                scale,
+                slot: slots.start as usize + offset as usize,
+            });
+            return;
+        }
+        let names = component_names(slots.shape);
+        for (index, suffix) in names.iter().enumerate() {
+            columns.push(LogColumn {
+                name: format!("{base}{suffix}"),
+                unit: unit_text.clone(),
+                scale,
+                slot: slots.start as usize + index,
+            });
+        }
+    }
+
+    fn node_of(&self, path: &SignalPath) -> Option<usize> {
+        let mut node = 0usize;
+        for step in &path.instances {
+            let element = match &step.index {
+                Some(index) => {
+                    consteval::eval(
+                        index,
+                        ConstEnv {
+                            program: self.program,
+                            block: None,
+                            locals: None,
+                        },
+                    )?
+                    .scalar()? as usize
+                        - 1
+                }
+                None => 0,
+            };
+            node = *self.nodes[node]
+                .children
+                .get(step.instance.index())?
+                .get(element)?;
+        }
+        Some(node)
+    }
+}
+
+/// A unit as written, for column headers.
+fn unit_source(unit: &crate::syntax::ast::UnitExpr) -> Option<String> {
+    let mut positive = Vec::new();
+    let mut negative = Vec::new();
+    for factor in &unit.factors {
+        let power = |num: i64, den: i64| {
+            if den == 1 && num == 1 {
+                String::new()
+            } else if den == 1 {
+                format!("^{num}")
+            } else {
+                format!("^({num}/{den})")
+            }
+        };
+        if factor.exp_num < 0 {
+            negative.push(format!(
+                "{}{}",
+                factor.name.name,
+                power(-factor.exp_num, factor.exp_den)
+            ));
+        } else {
+            positive.push(format!(
+                "{}{}",
+                factor.name.name,
+                power(factor.exp_num, factor.exp_den)
+            ));
+        }
+    }
+    let top = if positive.is_empty() {
+        "1".to_string()
+    } else {
+        positive.join("*")
+    };
+    Some(match negative.len() {
+        0 => top,
+        1 => format!("{top}/{}", negative[0]),
+        _ => format!("{top}/({})", negative.join("*")),
+    })
+}
+
+/// Column suffixes of a value: `.x .y .z` for vec3, `.x .y .z .w` for quaternions,
+/// `[i]` for other vectors, `[i,j]` for matrices.
+fn component_names(shape: Shape) -> Vec<String> {
+    match shape {
+        Shape::Scalar | Shape::Bool | Shape::Str => vec![String::new()],
+        Shape::Vector(2) => vec![".x".into(), ".y".into()],
+        Shape::Vector(3) => vec![".x".into(), ".y".into(), ".z".into()],
+        Shape::Quat => vec![".x".into(), ".y".into(), ".z".into(), ".w".into()],
+        Shape::Vector(n) => (1..=n).map(|i| format!("[{i}]")).collect(),
+        Shape::Matrix(r, c) => (1..=r)
+            .flat_map(|i| (1..=c).map(move |j| format!("[{i},{j}]")))
+            .collect(),
+    }
+}
+
+fn slot_count_of(states: &[FlatSignal]) -> usize {
+    states.iter().map(|state| state.slots.len()).sum()
+}
+
+/// The slots an expression reads.
+fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
+    let mut stack = vec![expr];
+    while let Some(expr) = stack.pop() {
+        match expr {
+            FlatExpr::Slots(range) => out.push(*range),
+            FlatExpr::Const(..) | FlatExpr::Time => {}
+            FlatExpr::Unary(_, inner)
+            | FlatExpr::Element(inner, _)
+            | FlatExpr::Row(inner, _, _) => stack.push(inner),
+            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
+                stack.push(a);
+                stack.push(b);
+            }
+            FlatExpr::If(a, b, c) => {
+                stack.push(a);
+                stack.push(b);
+                stack.push(c);
+            }
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) => stack.extend(args),
+        }
+    }
+}
+
+/// Order equations so that each comes after those writing what it reads (slots below
+/// `given` — states and derivatives — are inputs to the step, not dependencies).
+fn order(equations: Vec<FlatEquation>, given: usize) -> Vec<FlatEquation> {
+    let mut writer: HashMap<usize, usize> = HashMap::new();
+    for (index, equation) in equations.iter().enumerate() {
+        for slot in equation.target.range() {
+            writer.insert(slot, index);
+        }
+    }
+    let successors: Vec<Vec<usize>> = equations
+        .iter()
+        .map(|equation| {
+            let mut ranges = Vec::new();
+            reads(&equation.expr, &mut ranges);
+            let mut deps: Vec<usize> = ranges
+                .iter()
+                .flat_map(|range| range.range())
+                .filter(|slot| *slot >= given)
+                .filter_map(|slot| writer.get(&slot).copied())
+                .collect();
+            deps.sort_unstable();
+            deps.dedup();
+            deps
+        })
+        .collect();
+    let order = crate::check::dependency_order(&successors);
+    let mut slots: Vec<Option<FlatEquation>> = equations.into_iter().map(Some).collect();
+    order
+        .into_iter()
+        .filter_map(|index| slots[index].take())
+        .collect()
+}
+
+/// At t0 the initial values and the algebraic equations interleave: an initial value may
+/// read inputs, and the equations read states.
+fn initial_order(
+    equations: Vec<FlatEquation>,
+    initial: Vec<FlatEquation>,
+    state_slots: usize,
+) -> (
+    Vec<FlatEquation>,
+    Vec<FlatEquation>,
+    Vec<Result<usize, usize>>,
+) {
+    let mut writer: HashMap<usize, Result<usize, usize>> = HashMap::new();
+    for (index, equation) in equations.iter().enumerate() {
+        for slot in equation.target.range() {
+            writer.insert(slot, Ok(index));
+        }
+    }
+    for (index, equation) in initial.iter().enumerate() {
+        for slot in equation.target.range() {
+            writer.insert(slot, Err(index));
+        }
+    }
+    let items: Vec<Result<usize, usize>> = (0..equations.len())
+        .map(Ok)
+        .chain((0..initial.len()).map(Err))
+        .collect();
+    let position = |item: Result<usize, usize>| match item {
+        Ok(index) => index,
+        Err(index) => equations.len() + index,
+    };
+    let successors: Vec<Vec<usize>> = items
+        .iter()
+        .map(|item| {
+            let expr = match item {
+                Ok(index) => &equations[*index].expr,
+                Err(index) => &initial[*index].expr,
+            };
+            let mut ranges = Vec::new();
+            reads(expr, &mut ranges);
+            let mut deps: Vec<usize> = ranges
+                .iter()
+                .flat_map(|range| range.range())
+                .filter(|slot| *slot < state_slots || *slot >= 2 * state_slots)
+                .filter_map(|slot| writer.get(&slot).copied().map(position))
+                .collect();
+            deps.sort_unstable();
+            deps.dedup();
+            deps
+        })
+        .collect();
+    let order = crate::check::dependency_order(&successors)
+        .into_iter()
+        .map(|index| items[index])
+        .collect();
+    (equations, initial, order)
+}

@@ -1,0 +1,187 @@
+//! The simulation loop: a compiled model and a run plan in, rows of logged values out.
+//! Major steps end exactly on log instants and on the stop time; a `stop when` crossing is
+//! located on the integrator's dense output.
+
+use crate::elab::RunPlan;
+use crate::eval::{self, Evaluator};
+
+use super::{Fault, Integrator, Method, OdeSystem, locate_crossing};
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunEnd {
+    /// Reached the stop time.
+    StopTime,
+    /// The `stop when` condition became true, at this time.
+    Event(f64),
+    /// A run-time fault (time, block path, signal in the message); rows so far are kept.
+    Fault(eval::Fault),
+}
+
+/// Figures of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunReport {
+    /// How it ended.
+    pub end: RunEnd,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rows logged.
+    pub rows: u64,
+}
+
+/// The evaluator seen as an ODE system; keeps the evaluator's fault (with its origin).
+struct System<'e> {
+    evaluator: &'e mut dyn Evaluator,
+    fault: Option<eval::Fault>,
+}
+
+impl OdeSystem for System<'_> {
+    fn dimension(&self) -> usize {
+        self.evaluator.state_count()
+    }
+
+    fn derivatives(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), Fault> {
+        self.evaluator.derivatives(t, x, dx).map_err(|fault| {
+            let message = fault.to_string();
+            self.fault = Some(fault);
+            Fault::new(message).or_time(t)
+        })
+    }
+}
+
+/// The integration method a plan names.
+pub fn method(plan: &RunPlan) -> Result<Method, String> {
+    let (name, settings) = &plan.solver;
+    let get = |key: &str| {
+        settings
+            .iter()
+            .find(|(setting, _)| setting == key)
+            .map(|(_, value)| *value)
+    };
+    let dt = get("dt");
+    let method = match (name.as_str(), dt) {
+        ("euler", Some(dt)) => Method::Euler { dt },
+        ("heun", Some(dt)) => Method::Heun { dt },
+        ("rk4", Some(dt)) => Method::Rk4 { dt },
+        ("dopri5", _) => Method::DormandPrince {
+            rtol: get("rtol").unwrap_or(1e-6),
+            atol: get("atol").unwrap_or(1e-9),
+            dt_max: get("dt_max"),
+            dt0: get("dt0"),
+        },
+        ("radau", _) => Method::Radau {
+            rtol: get("rtol").unwrap_or(1e-6),
+            atol: get("atol").unwrap_or(1e-9),
+            dt_max: get("dt_max"),
+            dt0: get("dt0"),
+        },
+        (other, _) => return Err(format!("solver `{other}` needs its settings")),
+    };
+    method.validate().map_err(|fault| fault.message)?;
+    Ok(method)
+}
+
+/// Run a model. `row` receives the time and the evaluator's slots at each logged instant.
+pub fn run(
+    evaluator: &mut dyn Evaluator,
+    plan: &RunPlan,
+    row: &mut dyn FnMut(f64, &[f64]) -> std::io::Result<()>,
+) -> Result<RunReport, String> {
+    let method = method(plan)?;
+    let n = evaluator.state_count();
+    let mut integrator = Integrator::new(method, n);
+    let io = |error: std::io::Error| format!("cannot write the output: {error}");
+    let mut report = RunReport {
+        end: RunEnd::StopTime,
+        steps: 0,
+        rows: 0,
+    };
+    if let Err(fault) = evaluator.initialize(plan.start) {
+        report.end = RunEnd::Fault(fault);
+        return Ok(report);
+    }
+    let mut x: Vec<f64> = evaluator.slots()[..n].to_vec();
+    let mut t = plan.start;
+    if let Err(fault) = evaluator.evaluate_all(t, &x) {
+        report.end = RunEnd::Fault(fault);
+        return Ok(report);
+    }
+    row(t, evaluator.slots()).map_err(io)?;
+    report.rows += 1;
+    let mut log_index: u64 = 1;
+    let every = plan.every.filter(|every| *every > 0.0);
+    let mut crossing_value = plan.stop_when.map(|(slot, _)| evaluator.slots()[slot]);
+    let mut last_logged = t;
+    while t < plan.stop {
+        let next_log = every
+            .map(|every| plan.start + log_index as f64 * every)
+            .unwrap_or(plan.stop);
+        let limit = next_log.min(plan.stop);
+        let t_before = t;
+        let mut system = System {
+            evaluator: &mut *evaluator,
+            fault: None,
+        };
+        let step = integrator.step(&mut system, &mut t, &mut x, limit);
+        let fault = system.fault.take();
+        if let Err(error) = step {
+            report.end = RunEnd::Fault(fault.unwrap_or(eval::Fault {
+                time: t,
+                message: error.message,
+                origin: None,
+            }));
+            return Ok(report);
+        }
+        report.steps += 1;
+        if let Err(fault) = evaluator.evaluate_all(t, &x) {
+            report.end = RunEnd::Fault(fault);
+            return Ok(report);
+        }
+        if let (Some((slot, rising)), Some(before)) = (plan.stop_when, crossing_value) {
+            let after = evaluator.slots()[slot];
+            let crossed = if rising {
+                before < 0.0 && after >= 0.0
+            } else {
+                before > 0.0 && after <= 0.0
+            };
+            if crossed {
+                let mut state = vec![0.0; n];
+                let event = {
+                    let integrator = &integrator;
+                    let evaluator = &mut *evaluator;
+                    let mut g = |time: f64| -> Result<f64, Fault> {
+                        integrator.interpolate(time, &mut state);
+                        evaluator
+                            .evaluate_all(time, &state)
+                            .map_err(|fault| Fault::new(fault.message))?;
+                        Ok(evaluator.slots()[slot])
+                    };
+                    locate_crossing(&mut g, t_before, before, t, after, 1e-12)
+                        .map_err(|fault| fault.message)?
+                };
+                integrator.interpolate(event, &mut x);
+                if let Err(fault) = evaluator.evaluate_all(event, &x) {
+                    report.end = RunEnd::Fault(fault);
+                    return Ok(report);
+                }
+                row(event, evaluator.slots()).map_err(io)?;
+                report.rows += 1;
+                report.end = RunEnd::Event(event);
+                return Ok(report);
+            }
+            crossing_value = Some(after);
+        }
+        let on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
+        if on_log {
+            row(t, evaluator.slots()).map_err(io)?;
+            report.rows += 1;
+            last_logged = t;
+            log_index += 1;
+        }
+    }
+    if last_logged < t {
+        row(t, evaluator.slots()).map_err(io)?;
+        report.rows += 1;
+    }
+    Ok(report)
+}

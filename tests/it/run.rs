@@ -1,0 +1,143 @@
+//! Running sims: the closure compiler against the tree-walking oracle on every example,
+//! event location, and `blk run` as a user sees it.
+
+use std::path::{Path, PathBuf};
+
+use blk::cli::DiskLoader;
+use blk::elab::{Elaborated, elaborate};
+use blk::eval::Evaluator;
+use blk::front;
+use blk::resolve::RootSource;
+use blk::resolve::hir::StudyId;
+use blk::solve::run::{RunEnd, RunReport, run};
+use blk::syntax::ast::StudyKind;
+
+fn sims(path: &Path) -> (front::Analysis, Vec<StudyId>) {
+    let analysis = front::analyze(&DiskLoader, &[RootSource::Path(path.to_path_buf())]);
+    assert!(!analysis.has_errors(), "{} has errors", path.display());
+    let root = analysis.loaded.roots[0];
+    let ids = analysis
+        .program
+        .studies
+        .iter()
+        .enumerate()
+        .filter(|(_, study)| study.kind == StudyKind::Sim && study.file == root)
+        .map(|(index, _)| StudyId(index as u32))
+        .collect();
+    (analysis, ids)
+}
+
+fn rows(evaluator: &mut dyn Evaluator, elaborated: &Elaborated) -> (RunReport, Vec<Vec<f64>>) {
+    let mut rows = Vec::new();
+    let plan = &elaborated.plan;
+    let report = run(evaluator, plan, &mut |t, slots| {
+        let mut row = vec![t];
+        row.extend(plan.columns.iter().map(|column| slots[column.slot]));
+        rows.push(row);
+        Ok(())
+    })
+    .expect("the run completes");
+    (report, rows)
+}
+
+fn examples() -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root)
+        .expect("examples/")
+        .flatten()
+        .map(|entry| entry.path())
+        .filter(|path| path.extension().is_some_and(|ext| ext == "blk"))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn compiled_and_tree_evaluators_agree_on_every_example() {
+    let mut runs = 0;
+    for file in examples() {
+        let (analysis, ids) = sims(&file);
+        for id in ids {
+            let elaborated =
+                elaborate(&analysis.program, &analysis.checked, id).expect("the sim elaborates");
+            let mut compiled = blk::eval::compile(&elaborated.model).expect("the model compiles");
+            let mut tree = blk::eval::tree(&elaborated.model);
+            let (compiled_report, compiled_rows) = rows(&mut compiled, &elaborated);
+            let (tree_report, tree_rows) = rows(&mut tree, &elaborated);
+            assert_eq!(compiled_report, tree_report, "{}", file.display());
+            // Identical, bit for bit: the two evaluators share only the math kernels.
+            assert_eq!(compiled_rows.len(), tree_rows.len());
+            for (a, b) in compiled_rows.iter().zip(&tree_rows) {
+                let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+                assert!(same, "{}: rows differ: {a:?} vs {b:?}", file.display());
+            }
+            runs += 1;
+        }
+    }
+    assert!(runs >= 2, "only {runs} sims ran");
+}
+
+#[test]
+fn a_dropped_ball_lands_at_the_analytic_time() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/drop.blk");
+    let (analysis, ids) = sims(&file);
+    let elaborated = elaborate(&analysis.program, &analysis.checked, ids[0]).expect("elaborates");
+    let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
+    let (report, rows) = rows(&mut compiled, &elaborated);
+    let expected = (2.0 * 10.0 / 9.80665f64).sqrt();
+    let RunEnd::Event(t) = report.end else {
+        panic!("the run should stop on landing, not {:?}", report.end)
+    };
+    // RK4 is exact on this quadratic trajectory; the crossing is located to 1e-12 s.
+    assert!(
+        ((t - expected) / expected).abs() < 1e-9,
+        "landed at {t}, expected {expected}"
+    );
+    let last = rows.last().expect("rows");
+    assert!(last[1].abs() < 1e-9, "height at landing {}", last[1]);
+    // Logged every 100 ms from 0 up to the event: 15 rows, then the event row.
+    assert_eq!(rows.len(), 16);
+    assert!((rows[1][0] - 0.1).abs() < 1e-15);
+}
+
+#[test]
+fn blk_run_writes_a_csv_with_units_and_provenance() {
+    let dir = std::env::temp_dir().join(format!("blk-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let csv = dir.join("drop.csv");
+    let svg = dir.join("drop.svg");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_blk"))
+        .args(["run", "examples/drop.blk", "-o"])
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&svg)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("blk runs");
+    assert_eq!(
+        output.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).expect("the CSV exists");
+    let mut lines = text.lines();
+    let provenance = lines.next().expect("a provenance line");
+    assert!(
+        provenance.starts_with("# {")
+            && provenance.contains("\"solver\":\"rk4\"")
+            && provenance.contains("\"status\":\"complete\""),
+        "{provenance}"
+    );
+    assert_eq!(lines.next(), Some("t [s],z [m],vz [m/s]"));
+    let first: Vec<f64> = lines
+        .next()
+        .expect("a row")
+        .split(',')
+        .map(|cell| cell.parse().expect("a number"))
+        .collect();
+    assert_eq!(first, vec![0.0, 10.0, 0.0]);
+    let svg_text = std::fs::read_to_string(&svg).expect("the plot exists");
+    assert!(svg_text.starts_with("<svg") || svg_text.starts_with("<?xml"));
+    let _ = std::fs::remove_dir_all(dir);
+}
