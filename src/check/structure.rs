@@ -121,6 +121,23 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
             continue;
         };
         let child_block = program.block(child);
+        // Checked here, not per input: a block without inputs can be arrayed too.
+        if let Some(length) = instance
+            .array
+            .as_ref()
+            .and_then(|array| consteval::array_length(program, id, array))
+            && length > MAX_INSTANCES
+        {
+            diagnostics.push(
+                Diagnostic::new(
+                    Code::LimitExceeded,
+                    format!("instance array of {length} elements"),
+                    instance.span,
+                    "too many instances",
+                )
+                .with_help(format!("a model holds at most {MAX_INSTANCES} instances")),
+            );
+        }
         for (port, local) in child_block.locals_of(LocalKind::Input) {
             let instance_id = InstanceId(index as u32);
             let any = driven_ports.contains(&(instance_id, port));
@@ -153,19 +170,6 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
                             .with_help(format!("connect each element, `{}[k].{} = …`, or pass it to all in the instantiation", instance.name.name, local.name.name)),
                     );
                 }
-            }
-            if let Some(length) = length
-                && length > MAX_INSTANCES
-            {
-                diagnostics.push(
-                    Diagnostic::new(
-                        Code::LimitExceeded,
-                        format!("instance array of {length} elements"),
-                        instance.span,
-                        "too many instances",
-                    )
-                    .with_help(format!("a model holds at most {MAX_INSTANCES} instances")),
-                );
             }
             if !any && local.value.is_none() {
                 diagnostics.push(

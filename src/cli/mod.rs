@@ -74,8 +74,23 @@ const MAX_RENDERED: usize = 500;
 pub struct DiskLoader;
 
 impl SourceLoader for DiskLoader {
+    /// Only regular files, and no more than the size limit plus one byte (so that a FIFO or
+    /// `/dev/zero` cannot hang or exhaust the process; the loader reports the size).
     fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
-        std::fs::read(path)
+        use std::io::Read;
+        let metadata = std::fs::metadata(path)?;
+        if !metadata.is_file() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a regular file",
+            ));
+        }
+        let mut bytes = Vec::new();
+        let limit = crate::resolve::MAX_FILE_BYTES as u64 + 1;
+        std::fs::File::open(path)?
+            .take(limit)
+            .read_to_end(&mut bytes)?;
+        Ok(bytes)
     }
 }
 

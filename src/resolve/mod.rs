@@ -12,5 +12,5 @@ mod lower;
 pub mod stdlib;
 
 pub use builtins::Builtin;
-pub use load::{Loaded, RootSource, SourceLoader, load};
+pub use load::{Loaded, MAX_FILE_BYTES, RootSource, SourceLoader, load};
 pub use lower::resolve;

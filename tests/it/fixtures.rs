@@ -121,7 +121,8 @@ fn check_fixture(path: &Path) -> Vec<&'static str> {
 /// Codes that a fixture file cannot produce, each tested elsewhere.
 const UNREACHABLE_FROM_FIXTURES: &[&str] = &[
     // Needs a file over 64 MiB: tests/it/robustness.rs.
-    "P010",
+    "P010", // A run-time fault, not a check: tests/it/run.rs.
+    "S101",
 ];
 
 fn relative_path(path: &Path) -> std::path::PathBuf {

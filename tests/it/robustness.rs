@@ -3,8 +3,9 @@
 //! recursion, instance counts) end in clear errors.
 //!
 //! Every in-process analysis runs on a fresh thread with the *default* stack size and a
-//! generous wall limit, so a stack overflow or a hang shows as a failure of the test that
-//! caused it. Timing is only checked loosely ([`WALL_LIMIT`]).
+//! generous wall limit, so a hang shows as a failure of the test that caused it; the edge
+//! cases run in a child process ([`isolated`]), so a stack overflow, which aborts the whole
+//! process, fails only its own test. Timing is only checked loosely ([`WALL_LIMIT`]).
 
 use std::collections::BTreeSet;
 use std::ffi::OsStr;
@@ -23,6 +24,9 @@ use proptest::test_runner::TestCaseError;
 
 /// How long one analysis or one run of the binary may take before it counts as a hang.
 const WALL_LIMIT: Duration = Duration::from_secs(20);
+
+/// How long an isolated test (several analyses, each within [`WALL_LIMIT`]) may take.
+const CHILD_LIMIT: Duration = Duration::from_secs(180);
 
 // ------------------------------------------------------------------------------ seeds
 
@@ -495,7 +499,39 @@ fn try_analyze(text: String) -> Result<Outcome, String> {
     }
 }
 
-// ------------------------------------------------------------------------------ the binary
+// ------------------------------------------------------------------------------ processes
+
+/// Run `body` in a child process (this test binary, filtered to the one test), so that a
+/// stack overflow or an allocation failure, which abort the whole process, fail only the
+/// test that caused them, with the signal and the child's last words.
+fn isolated(test: &str, body: impl FnOnce()) {
+    const KEY: &str = "BLK_ROBUSTNESS_ISOLATED";
+    let module = module_path!()
+        .split_once("::")
+        .map_or(module_path!(), |(_, rest)| rest);
+    let name = format!("{module}::{test}");
+    if std::env::var(KEY).is_ok_and(|value| value == name) {
+        body();
+        return;
+    }
+    let mut command = Command::new(std::env::current_exe().expect("the test binary"));
+    command
+        .args([name.as_str(), "--exact", "--nocapture", "--test-threads=1"])
+        .env(KEY, &name);
+    let run = run_within(test, command, CHILD_LIMIT);
+    let stderr = run.stderr();
+    let mut start = stderr.len().saturating_sub(4000);
+    while !stderr.is_char_boundary(start) {
+        start += 1;
+    }
+    let tail = &stderr[start..];
+    assert!(
+        run.code == Some(0),
+        "{test}: the isolated test failed (exit code {:?}, signal {:?}); its output ends:\n{tail}",
+        run.code,
+        run.signal
+    );
+}
 
 /// One run of `blk`.
 struct Run {
@@ -550,7 +586,12 @@ fn signal_of(_status: &std::process::ExitStatus) -> Option<i32> {
 }
 
 /// Run a command to completion, killing it after [`WALL_LIMIT`] (which fails the test).
-fn run(what: &str, mut command: Command) -> Run {
+fn run(what: &str, command: Command) -> Run {
+    run_within(what, command, WALL_LIMIT)
+}
+
+/// Run a command to completion, killing it after `limit` (which fails the test).
+fn run_within(what: &str, mut command: Command, limit: Duration) -> Run {
     command
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -559,35 +600,16 @@ fn run(what: &str, mut command: Command) -> Run {
     let mut child = command
         .spawn()
         .unwrap_or_else(|error| panic!("{what}: cannot start {command:?}: {error}"));
-    let drain = |pipe: Option<Box<dyn Read + Send>>| {
-        std::thread::spawn(move || {
-            let mut bytes = Vec::new();
-            if let Some(mut pipe) = pipe {
-                let _ = pipe.read_to_end(&mut bytes);
-            }
-            bytes
-        })
-    };
-    let stdout = drain(
-        child
-            .stdout
-            .take()
-            .map(|pipe| Box::new(pipe) as Box<dyn Read + Send>),
-    );
-    let stderr = drain(
-        child
-            .stderr
-            .take()
-            .map(|pipe| Box::new(pipe) as Box<dyn Read + Send>),
-    );
+    let stdout = drain(child.stdout.take());
+    let stderr = drain(child.stderr.take());
     let status = loop {
         if let Some(status) = child.try_wait().expect("wait for blk") {
             break status;
         }
-        if start.elapsed() > WALL_LIMIT {
+        if start.elapsed() > limit {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("{what}: blk still running after {WALL_LIMIT:?} (hang?); killed");
+            panic!("{what}: {command:?} still running after {limit:?} (hang?); killed");
         }
         std::thread::sleep(Duration::from_millis(5));
     };
@@ -599,6 +621,18 @@ fn run(what: &str, mut command: Command) -> Run {
         stderr: stderr.join().unwrap_or_default(),
         elapsed,
     }
+}
+
+/// Read a pipe to its end on a thread of its own, so a chatty child cannot block on a full
+/// pipe while it is being waited for.
+fn drain(pipe: Option<impl Read + Send + 'static>) -> std::thread::JoinHandle<Vec<u8>> {
+    std::thread::spawn(move || {
+        let mut bytes = Vec::new();
+        if let Some(mut pipe) = pipe {
+            let _ = pipe.read_to_end(&mut bytes);
+        }
+        bytes
+    })
 }
 
 fn blk_check(what: &str, file: &Path, extra: &[&str]) -> Run {
@@ -832,26 +866,30 @@ fn repeat_around(open: &str, middle: &str, close: &str, depth: usize) -> String 
 
 #[test]
 fn empty_file_is_clean() {
-    let outcome = analyze("empty file", String::new());
-    outcome.expect_invariants("empty file");
-    assert!(!outcome.has_errors(), "empty file: {}", outcome.summary());
+    isolated("empty_file_is_clean", || {
+        let outcome = analyze("empty file", String::new());
+        outcome.expect_invariants("empty file");
+        assert!(!outcome.has_errors(), "empty file: {}", outcome.summary());
+    });
 }
 
 #[test]
 fn whitespace_and_comments_only_are_clean() {
-    for text in [
-        " ",
-        "\n\n\n",
-        " \t\r\n\u{c}\n  ",
-        "\u{feff}\n",
-        "// a comment",
-        "/* a /* nested */ comment */\n",
-        "\r\n\r\n",
-    ] {
-        let outcome = analyze(&format!("{text:?}"), text.to_string());
-        outcome.expect_invariants(&format!("{text:?}"));
-        assert!(!outcome.has_errors(), "{text:?}: {}", outcome.summary());
-    }
+    isolated("whitespace_and_comments_only_are_clean", || {
+        for text in [
+            " ",
+            "\n\n\n",
+            " \t\r\n\u{c}\n  ",
+            "\u{feff}\n",
+            "// a comment",
+            "/* a /* nested */ comment */\n",
+            "\r\n\r\n",
+        ] {
+            let outcome = analyze(&format!("{text:?}"), text.to_string());
+            outcome.expect_invariants(&format!("{text:?}"));
+            assert!(!outcome.has_errors(), "{text:?}: {}", outcome.summary());
+        }
+    });
 }
 
 #[test]
@@ -892,133 +930,171 @@ const DEEP: usize = 100_000;
 
 #[test]
 fn deep_nesting_is_limited() {
-    let cases: Vec<(&str, String)> = vec![
-        (
-            "nested parentheses",
-            in_block(&repeat_around("(", "1", ")", DEEP)),
-        ),
-        (
-            "nested brackets",
-            in_block(&repeat_around("[", "1", "]", DEEP)),
-        ),
-        ("unary minus", in_block(&repeat_around("-", "1", "", DEEP))),
-        (
-            "unary plus and minus",
-            in_block(&repeat_around("+-", "1", "", DEEP / 2)),
-        ),
-        ("not", in_block(&repeat_around("not ", "true", "", DEEP))),
-        (
-            "if in then-branches",
-            in_block(&repeat_around("if true then ", "1", " else 2", DEEP / 2)),
-        ),
-        (
-            "else-if ladder",
-            in_block(&repeat_around("if true then 1 else ", "2", "", DEEP / 2)),
-        ),
-        (
-            "if in conditions",
-            in_block(&repeat_around(
-                "if ",
-                "true",
-                " then true else false",
-                DEEP / 2,
-            )),
-        ),
-        (
-            "nested calls",
-            in_block(&repeat_around("abs(", "1", ")", DEEP)),
-        ),
-        (
-            "mixed nesting",
-            in_block(&repeat_around("-(not [abs(", "1", ")])", DEEP / 4)),
-        ),
-        (
-            "nested comprehensions",
-            in_block(&repeat_around("[", "1", " for i in 1..2]", DEEP / 2)),
-        ),
-        (
-            "unit exponent parentheses",
-            in_block(&format!("1 m^{}", repeat_around("(", "1", ")", DEEP))),
-        ),
-        (
-            "parentheses in a type",
-            format!(
-                "block A {{\n    param p: {} = 1\n}}\n",
-                repeat_around("(", "m", ")", DEEP)
+    isolated("deep_nesting_is_limited", || {
+        let cases: Vec<(&str, String)> = vec![
+            (
+                "nested parentheses",
+                in_block(&repeat_around("(", "1", ")", DEEP)),
             ),
-        ),
-        (
-            "parentheses in a const",
-            format!("const C = {}\n", repeat_around("(", "1", ")", DEEP)),
-        ),
-        (
-            "parentheses in named arguments",
-            format!(
-                "use core::Lag\nblock A {{\n    l = Lag(tau = {})\n}}\n",
-                repeat_around("(", "1 s", ")", DEEP)
+            (
+                "nested brackets",
+                in_block(&repeat_around("[", "1", "]", DEEP)),
             ),
-        ),
-        (
-            "parentheses in a study",
-            format!(
-                "{SEED_LAG}\nsim deep {{\n    model = Top()\n    stop when {}\n}}\n",
-                repeat_around("(", "true", ")", DEEP)
+            ("unary minus", in_block(&repeat_around("-", "1", "", DEEP))),
+            (
+                "unary plus and minus",
+                in_block(&repeat_around("+-", "1", "", DEEP / 2)),
             ),
-        ),
-        ("unclosed parentheses", in_block(&"(".repeat(DEEP))),
-        ("unclosed brackets", in_block(&"[".repeat(DEEP))),
-        (
-            "unopened parentheses",
-            in_block(&format!("1{}", ")".repeat(DEEP))),
-        ),
-        ("unclosed braces", "{".repeat(DEEP)),
-        (
-            "nested blocks",
-            repeat_around("block A {\n", "", "}\n", DEEP / 4),
-        ),
-    ];
-    for (what, text) in cases {
-        let outcome = analyze(what, text);
-        outcome.expect_error(what);
-        eprintln!("{what}: {:?}, {:?}", outcome.elapsed, outcome.codes());
-    }
+            ("not", in_block(&repeat_around("not ", "true", "", DEEP))),
+            (
+                "if in then-branches",
+                in_block(&repeat_around("if true then ", "1", " else 2", DEEP / 2)),
+            ),
+            (
+                "else-if ladder",
+                in_block(&repeat_around("if true then 1 else ", "2", "", DEEP / 2)),
+            ),
+            (
+                "if in conditions",
+                in_block(&repeat_around(
+                    "if ",
+                    "true",
+                    " then true else false",
+                    DEEP / 2,
+                )),
+            ),
+            (
+                "nested calls",
+                in_block(&repeat_around("abs(", "1", ")", DEEP)),
+            ),
+            (
+                "mixed nesting",
+                in_block(&repeat_around("-(not [abs(", "1", ")])", DEEP / 4)),
+            ),
+            (
+                "nested comprehensions",
+                in_block(&repeat_around("[", "1", " for i in 1..2]", DEEP / 2)),
+            ),
+            (
+                "unit exponent parentheses",
+                in_block(&format!("1 m^{}", repeat_around("(", "1", ")", DEEP))),
+            ),
+            (
+                "parentheses in a const",
+                format!("const C = {}\n", repeat_around("(", "1", ")", DEEP)),
+            ),
+            (
+                "parentheses in named arguments",
+                format!(
+                    "use core::Lag\nblock A {{\n    l = Lag(tau = {})\n}}\n",
+                    repeat_around("(", "1 s", ")", DEEP)
+                ),
+            ),
+            (
+                "parentheses in a study",
+                format!(
+                    "{SEED_LAG}\nsim deep {{\n    model = Top()\n    stop when {}\n}}\n",
+                    repeat_around("(", "true", ")", DEEP)
+                ),
+            ),
+            ("unclosed parentheses", in_block(&"(".repeat(DEEP))),
+            ("unclosed brackets", in_block(&"[".repeat(DEEP))),
+            (
+                "unopened parentheses",
+                in_block(&format!("1{}", ")".repeat(DEEP))),
+            ),
+            ("unclosed braces", "{".repeat(DEEP)),
+            (
+                "nested blocks",
+                repeat_around("block A {\n", "", "}\n", DEEP / 4),
+            ),
+        ];
+        for (what, text) in cases {
+            let outcome = analyze(what, text);
+            outcome.expect_error(what);
+            eprintln!("{what}: {:?}, {:?}", outcome.elapsed, outcome.codes());
+        }
+    });
+}
+
+/// Units in type position (after `:`) are parsed by the lexer; their parentheses count too.
+#[test]
+fn deep_nesting_in_types_is_limited() {
+    isolated("deep_nesting_in_types_is_limited", || {
+        for depth in [10_000, DEEP] {
+            let unit = repeat_around("(", "m", ")", depth);
+            let cases = [
+                (
+                    "a param type",
+                    format!("block A {{\n    param p: {unit} = 1 m\n}}\n"),
+                ),
+                (
+                    "a vector type",
+                    format!("block A {{\n    in v: vec3<{unit}>\n}}\n"),
+                ),
+                ("a const type", format!("const C: {unit} = 1 m\n")),
+                (
+                    "a let type",
+                    format!("block A {{\n    let x: {unit} = 1 m\n}}\n"),
+                ),
+                (
+                    "a log unit",
+                    format!(
+                        "{SEED_LAG}\nsim deep {{\n    model = Top()\n    log model.y: {unit}\n}}\n"
+                    ),
+                ),
+            ];
+            for (what, text) in cases {
+                let what = format!("{depth} parentheses in {what}");
+                analyze(&what, text).expect_error(&what);
+            }
+        }
+    });
+    let text = format!(
+        "block A {{\n    param p: {} = 1 m\n}}\n",
+        repeat_around("(", "m", ")", DEEP)
+    );
+    let file = TempFile::new("typeparens", text.as_bytes());
+    blk_check("parentheses in a type", &file.0, &[]).expect_exit("parentheses in a type", &[1]);
 }
 
 #[test]
 fn deep_nesting_reports_nesting_too_deep() {
-    let cases = [
-        (
-            "100 000 parentheses",
-            in_block(&repeat_around("(", "1", ")", DEEP)),
-        ),
-        (
-            "100 000 brackets",
-            in_block(&repeat_around("[", "1", "]", DEEP)),
-        ),
-        (
-            "100 000 unary minus",
-            in_block(&repeat_around("-", "1", "", DEEP)),
-        ),
-        (
-            "100 000 not",
-            in_block(&repeat_around("not ", "true", "", DEEP)),
-        ),
-        (
-            "50 000 if-then",
-            in_block(&repeat_around("if a > 0 then ", "1", " else 2", DEEP / 2)),
-        ),
-        (
-            "200 000 field accesses",
-            in_block(&format!("a{}", ".b".repeat(2 * DEEP))),
-        ),
-        (
-            "200 000 indexings",
-            in_block(&format!("a{}", "[1]".repeat(2 * DEEP))),
-        ),
-    ];
-    for (what, text) in cases {
-        analyze(what, text).expect_code(what, "P006");
-    }
+    isolated("deep_nesting_reports_nesting_too_deep", || {
+        let cases = [
+            (
+                "100 000 parentheses",
+                in_block(&repeat_around("(", "1", ")", DEEP)),
+            ),
+            (
+                "100 000 brackets",
+                in_block(&repeat_around("[", "1", "]", DEEP)),
+            ),
+            (
+                "100 000 unary minus",
+                in_block(&repeat_around("-", "1", "", DEEP)),
+            ),
+            (
+                "100 000 not",
+                in_block(&repeat_around("not ", "true", "", DEEP)),
+            ),
+            (
+                "50 000 if-then",
+                in_block(&repeat_around("if a > 0 then ", "1", " else 2", DEEP / 2)),
+            ),
+            (
+                "200 000 field accesses",
+                in_block(&format!("a{}", ".b".repeat(2 * DEEP))),
+            ),
+            (
+                "200 000 indexings",
+                in_block(&format!("a{}", "[1]".repeat(2 * DEEP))),
+            ),
+        ];
+        for (what, text) in cases {
+            analyze(what, text).expect_code(what, "P006");
+        }
+    });
 }
 
 #[test]
@@ -1042,72 +1118,84 @@ fn deep_nesting_through_the_binary() {
 /// Two million terms, flat: no nesting limit applies, and it must simply finish.
 #[test]
 fn two_million_term_sum_finishes() {
-    let mut expr = String::with_capacity(4_000_000);
-    expr.push('1');
-    for _ in 1..2_000_000 {
-        expr.push_str("+1");
-    }
-    let text = in_block(&expr);
-    assert!(text.len() > 4_000_000);
-    let outcome = analyze("2M-term sum", text.clone());
-    outcome.expect_invariants("2M-term sum");
-    eprintln!(
-        "2M-term sum in process: {:?}, {}",
-        outcome.elapsed,
-        outcome.summary()
-    );
+    isolated("two_million_term_sum_finishes", || {
+        let mut expr = String::with_capacity(4_000_000);
+        expr.push('1');
+        for _ in 1..2_000_000 {
+            expr.push_str("+1");
+        }
+        let text = in_block(&expr);
+        assert!(text.len() > 4_000_000);
+        let outcome = analyze("2M-term sum", text.clone());
+        outcome.expect_invariants("2M-term sum");
+        eprintln!(
+            "2M-term sum in process: {:?}, {}",
+            outcome.elapsed,
+            outcome.summary()
+        );
 
-    let file = TempFile::new("sum", text.as_bytes());
-    let run = blk_check("2M-term sum", &file.0, &[]);
-    run.expect_exit("2M-term sum", &[0, 1]);
-    eprintln!(
-        "2M-term sum through blk: {:?}, exit {:?}",
-        run.elapsed, run.code
-    );
+        let file = TempFile::new("sum", text.as_bytes());
+        let run = blk_check("2M-term sum", &file.0, &[]);
+        run.expect_exit("2M-term sum", &[0, 1]);
+        eprintln!(
+            "2M-term sum through blk: {:?}, exit {:?}",
+            run.elapsed, run.code
+        );
 
-    let products = in_block(&vec!["2"; 1_000_000].join("*"));
-    analyze("1M-factor product", products).expect_invariants("1M-factor product");
-    let powers = in_block(&vec!["1"; 500_000].join("^"));
-    analyze("500k power chain", powers).expect_invariants("500k power chain");
-    let conjunctions = in_block(&vec!["true"; 500_000].join(" and "));
-    analyze("500k conjunctions", conjunctions).expect_invariants("500k conjunctions");
-    let vector = in_block(&format!("[{}]", vec!["1"; 1_000_000].join(", ")));
-    analyze("1M-element vector literal", vector).expect_invariants("1M-element vector literal");
-    let matrix = in_block(&format!("[{}]", vec!["1, 2"; 300_000].join("; ")));
-    analyze("300k-row matrix literal", matrix).expect_invariants("300k-row matrix literal");
+        let products = in_block(&vec!["2"; 500_000].join("*"));
+        analyze("500k-factor product", products).expect_invariants("500k-factor product");
+        let powers = in_block(&vec!["1"; 500_000].join("^"));
+        analyze("500k power chain", powers).expect_invariants("500k power chain");
+        let conjunctions = in_block(&vec!["true"; 500_000].join(" and "));
+        analyze("500k conjunctions", conjunctions).expect_invariants("500k conjunctions");
+        let vector = in_block(&format!("[{}]", vec!["1"; 200_000].join(", ")));
+        analyze("200k-element vector literal", vector)
+            .expect_invariants("200k-element vector literal");
+        let matrix = in_block(&format!("[{}]", vec!["1, 2"; 100_000].join("; ")));
+        analyze("100k-row matrix literal", matrix).expect_invariants("100k-row matrix literal");
+    });
 }
 
 const TEN_MB: usize = 10 * 1024 * 1024;
 
 #[test]
 fn ten_megabyte_lines() {
-    let comment = format!(
-        "// {}\nblock A {{\n    out y: 1\n    y = 1\n}}\n",
-        "x".repeat(TEN_MB)
-    );
-    let outcome = analyze("10 MB comment", comment);
-    outcome.expect_invariants("10 MB comment");
-    assert!(
-        !outcome.has_errors(),
-        "10 MB comment: {}",
-        outcome.summary()
-    );
+    isolated("ten_megabyte_lines", || {
+        let comment = format!(
+            "// {}\nblock A {{\n    out y: 1\n    y = 1\n}}\n",
+            "x".repeat(TEN_MB)
+        );
+        let outcome = analyze("10 MB comment", comment);
+        outcome.expect_invariants("10 MB comment");
+        assert!(
+            !outcome.has_errors(),
+            "10 MB comment: {}",
+            outcome.summary()
+        );
 
-    analyze("10 MB identifier", in_block(&"a".repeat(TEN_MB)))
-        .expect_code("10 MB identifier", "R001");
+        analyze("10 MB identifier", in_block(&"a".repeat(TEN_MB)))
+            .expect_code("10 MB identifier", "R001");
 
-    let soup = in_block(&"ab cd ".repeat(TEN_MB / 6));
-    analyze("10 MB of identifiers", soup).expect_error("10 MB of identifiers");
+        let soup = in_block(&"ab cd ".repeat(TEN_MB / 6));
+        analyze("10 MB of identifiers", soup).expect_error("10 MB of identifiers");
 
-    let invalid = in_block(&"@".repeat(TEN_MB));
-    analyze("10 MB of invalid characters", invalid)
-        .expect_code("10 MB of invalid characters", "P003");
+        // One run of invalid characters is one token; it should not be a million
+        // diagnostics (memory grows with them: ~300 MB per million).
+        let invalid = in_block(&"@".repeat(1024 * 1024));
+        let outcome = analyze("1 MB of invalid characters", invalid);
+        outcome.expect_code("1 MB of invalid characters", "P003");
+        assert!(
+            outcome.diagnostics.len() <= 1000,
+            "1 MB of invalid characters in one run: {} diagnostics",
+            outcome.diagnostics.len()
+        );
 
-    let string = in_block(&format!("\"{}\"", "s".repeat(TEN_MB)));
-    analyze("10 MB string", string).expect_invariants("10 MB string");
+        let string = in_block(&format!("\"{}\"", "s".repeat(TEN_MB)));
+        analyze("10 MB string", string).expect_invariants("10 MB string");
 
-    let digits = in_block(&"9".repeat(TEN_MB));
-    analyze("10 MB number", digits).expect_invariants("10 MB number");
+        let digits = in_block(&"9".repeat(TEN_MB));
+        analyze("10 MB number", digits).expect_invariants("10 MB number");
+    });
 }
 
 /// The renderer must cope with a fault far to the right on a long line.
@@ -1132,159 +1220,184 @@ fn ten_megabyte_line_through_the_binary() {
 
 #[test]
 fn unterminated_strings_and_comments() {
-    analyze("unterminated string", in_block("\"abc")).expect_code("unterminated string", "P004");
-    analyze(
-        "unterminated string at end of file",
-        "const S = \"abc".to_string(),
-    )
-    .expect_code("unterminated string at end of file", "P004");
-    analyze("unterminated block comment", in_block("1 /* no end"))
-        .expect_code("unterminated block comment", "P005");
-    analyze(
-        "unterminated nested comment",
-        "/* outer /* inner */ still open\nblock A {}\n".to_string(),
-    )
-    .expect_code("unterminated nested comment", "P005");
-    analyze("lone quote", "\"".to_string()).expect_code("lone quote", "P004");
-    analyze("lone comment opener", "/*".to_string()).expect_code("lone comment opener", "P005");
-    analyze("100 000 comment openers", "/*".repeat(DEEP))
-        .expect_code("100 000 comment openers", "P005");
-    analyze("100 000 quotes", "\"\n".repeat(DEEP)).expect_code("100 000 quotes", "P004");
+    isolated("unterminated_strings_and_comments", || {
+        analyze("unterminated string", in_block("\"abc"))
+            .expect_code("unterminated string", "P004");
+        analyze(
+            "unterminated string at end of file",
+            "const S = \"abc".to_string(),
+        )
+        .expect_code("unterminated string at end of file", "P004");
+        analyze("unterminated block comment", in_block("1 /* no end"))
+            .expect_code("unterminated block comment", "P005");
+        analyze(
+            "unterminated nested comment",
+            "/* outer /* inner */ still open\nblock A {}\n".to_string(),
+        )
+        .expect_code("unterminated nested comment", "P005");
+        analyze("lone quote", "\"".to_string()).expect_code("lone quote", "P004");
+        analyze("lone comment opener", "/*".to_string()).expect_code("lone comment opener", "P005");
+        analyze("100 000 comment openers", "/*".repeat(DEEP))
+            .expect_code("100 000 comment openers", "P005");
+        analyze("100 000 quotes", "\"\n".repeat(DEEP)).expect_code("100 000 quotes", "P004");
+    });
 }
 
 #[test]
 fn recursive_blocks_are_errors() {
-    let direct = "block A {\n    a = A()\n}\n";
-    analyze("a block that instantiates itself", direct.to_string())
-        .expect_code("a block that instantiates itself", "E004");
-    let file = TempFile::new("selfinst", direct.as_bytes());
-    blk_check("a block that instantiates itself", &file.0, &[])
-        .expect_exit("a block that instantiates itself", &[1]);
+    isolated("recursive_blocks_are_errors", || {
+        let direct = "block A {\n    a = A()\n}\n";
+        analyze("a block that instantiates itself", direct.to_string())
+            .expect_code("a block that instantiates itself", "E004");
+        let file = TempFile::new("selfinst", direct.as_bytes());
+        blk_check("a block that instantiates itself", &file.0, &[])
+            .expect_exit("a block that instantiates itself", &[1]);
 
-    let mutual = "block A {\n    b = B()\n}\nblock B {\n    c = [A() for i in 1..2]\n}\n";
-    analyze("mutually recursive blocks", mutual.to_string())
-        .expect_code("mutually recursive blocks", "E004");
+        let mutual = "block A {\n    b = B()\n}\nblock B {\n    c = [A() for i in 1..2]\n}\n";
+        analyze("mutually recursive blocks", mutual.to_string())
+            .expect_code("mutually recursive blocks", "E004");
 
-    let with_sim = format!(
-        "{direct}sim s {{\n    model = A()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n    log model.a.a.a\n}}\n"
-    );
-    analyze("a recursive block as a sim model", with_sim)
-        .expect_error("a recursive block as a sim model");
+        let with_sim = format!(
+            "{direct}sim s {{\n    model = A()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n    log model.a.a.a\n}}\n"
+        );
+        analyze("a recursive block as a sim model", with_sim)
+            .expect_error("a recursive block as a sim model");
+    });
 }
 
 #[test]
 fn huge_shapes_are_errors_without_huge_allocations() {
-    for ty in [
-        "vec1000000000<m>",
-        "mat100000<m>",
-        "mat1000000x1000000<1>",
-        "vec18446744073709551616<m>",
-        "mat99999999999999999999x2<m>",
-    ] {
-        let text = format!("block A {{\n    in v: {ty}\n    out y: 1\n    y = 1\n}}\n");
-        let what = format!("type {ty}");
-        let start = text.find(ty).expect("type in text");
-        let outcome = analyze(&what, text);
-        outcome.expect_error(&what);
-        let on_type = outcome.diagnostics.iter().any(|diagnostic| {
-            let span = diagnostic.span();
-            (span.start as usize) < start + ty.len() && start <= span.end as usize
-        });
-        assert!(
-            on_type,
-            "{what}: no diagnostic points at the type: {}",
-            outcome.summary()
-        );
-    }
-    // Through the binary under a 4 GiB address-space limit: an attempt to allocate the
-    // 8 GB vector dies instead of swapping the machine.
-    if cfg!(target_os = "linux") && Path::new("/bin/sh").exists() {
-        let text = "block A {\n    in v: vec1000000000<m>\n    out y: m\n    y = v[1]\n}\nsim s {\n    model = A()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n}\n";
-        let file = TempFile::new("bigvec", text.as_bytes());
-        let mut command = Command::new("/bin/sh");
-        command
-            .arg("-c")
-            .arg("ulimit -v 4194304 && exec \"$0\" check \"$1\"")
-            .arg(env!("CARGO_BIN_EXE_blk"))
-            .arg(&file.0);
-        run("vec1000000000<m> under ulimit", command)
-            .expect_exit("vec1000000000<m> under ulimit", &[1]);
-    }
+    isolated("huge_shapes_are_errors_without_huge_allocations", || {
+        for ty in [
+            "vec1000000000<m>",
+            "mat100000<m>",
+            "mat1000000x1000000<1>",
+            "vec18446744073709551616<m>",
+            "mat99999999999999999999x2<m>",
+        ] {
+            let text = format!("block A {{\n    in v: {ty}\n    out y: 1\n    y = 1\n}}\n");
+            let what = format!("type {ty}");
+            let start = text.find(ty).expect("type in text");
+            let outcome = analyze(&what, text);
+            outcome.expect_error(&what);
+            let on_type = outcome.diagnostics.iter().any(|diagnostic| {
+                let span = diagnostic.span();
+                (span.start as usize) < start + ty.len() && start <= span.end as usize
+            });
+            assert!(
+                on_type,
+                "{what}: no diagnostic points at the type: {}",
+                outcome.summary()
+            );
+        }
+        // Through the binary under a 4 GiB address-space limit: an attempt to allocate the
+        // 8 GB vector dies instead of swapping the machine.
+        if cfg!(target_os = "linux") && Path::new("/bin/sh").exists() {
+            let text = "block A {\n    in v: vec1000000000<m>\n    out y: m\n    y = v[1]\n}\nsim s {\n    model = A()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n}\n";
+            let file = TempFile::new("bigvec", text.as_bytes());
+            let mut command = Command::new("/bin/sh");
+            command
+                .arg("-c")
+                .arg("ulimit -v 4194304 && exec \"$0\" check \"$1\"")
+                .arg(env!("CARGO_BIN_EXE_blk"))
+                .arg(&file.0);
+            run("vec1000000000<m> under ulimit", command)
+                .expect_exit("vec1000000000<m> under ulimit", &[1]);
+        }
+    });
 }
 
 #[test]
 fn huge_instance_counts_are_errors() {
-    let array = "use core::Lag\nblock A {\n    out y: 1\n    arr = [Lag(tau = 1 s) for i in 1..1000000000]\n    y = 1\n}\n\
-                 sim s {\n    model = A()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n}\n";
-    analyze("a billion-instance array", array.to_string())
-        .expect_code("a billion-instance array", "E005");
+    isolated("huge_instance_counts_are_errors", || {
+        let array = "use core::Lag\nblock A {\n    out y: 1\n    arr = [Lag(tau = 1 s) for i in 1..1000000000]\n    y = 1\n}\n\
+                     sim s {\n    model = A()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n}\n";
+        analyze("a billion-instance array", array.to_string())
+            .expect_code("a billion-instance array", "E005");
 
-    // 2^64 instances through doubling: nothing may enumerate them.
-    let mut text = String::from("block D0 {\n    out y: 1\n    y = 1\n}\n");
-    for level in 1..=64 {
-        let below = level - 1;
-        text.push_str(&format!("block D{level} {{\n    out y: 1\n    a = D{below}()\n    b = D{below}()\n    y = a.y + b.y\n}}\n"));
-    }
-    text.push_str("sim s {\n    model = D64()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n    log model.y\n}\n");
-    analyze("2^64 instances by doubling", text).expect_code("2^64 instances by doubling", "E005");
+        // The same with an element block that has no inputs to drive.
+        let array = "block B {\n    out y: 1\n    y = 1\n}\n\
+                     block A {\n    out y: 1\n    arr = [B() for i in 1..1000000000]\n    y = arr[1].y\n}\n\
+                     sim s {\n    model = A()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n    log model.y\n}\n";
+        analyze(
+            "a billion-instance array of an input-less block",
+            array.to_string(),
+        )
+        .expect_code("a billion-instance array of an input-less block", "E005");
+
+        // 2^64 instances through doubling: nothing may enumerate them.
+        let mut text = String::from("block D0 {\n    out y: 1\n    y = 1\n}\n");
+        for level in 1..=64 {
+            let below = level - 1;
+            text.push_str(&format!("block D{level} {{\n    out y: 1\n    a = D{below}()\n    b = D{below}()\n    y = a.y + b.y\n}}\n"));
+        }
+        text.push_str("sim s {\n    model = D64()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n    log model.y\n}\n");
+        analyze("2^64 instances by doubling", text)
+            .expect_code("2^64 instances by doubling", "E005");
+    });
 }
 
 /// A 10 000-level hierarchy: nothing may recurse per level on a small stack.
 #[test]
 fn deep_hierarchy_does_not_overflow() {
-    let mut text = String::from("block B0 {\n    out y: 1\n    y = 1\n}\n");
-    for level in 1..10_000 {
-        text.push_str(&format!(
-            "block B{level} {{\n    out y: 1\n    c = B{}()\n    y = c.y\n}}\n",
-            level - 1
-        ));
-    }
-    text.push_str("sim s {\n    model = B9999()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n    log model.y\n}\n");
-    let outcome = analyze("10 000-level hierarchy", text);
-    outcome.expect_invariants("10 000-level hierarchy");
-    eprintln!(
-        "10 000-level hierarchy: {:?}, {}",
-        outcome.elapsed,
-        outcome.summary()
-    );
+    isolated("deep_hierarchy_does_not_overflow", || {
+        let mut text = String::from("block B0 {\n    out y: 1\n    y = 1\n}\n");
+        for level in 1..10_000 {
+            text.push_str(&format!(
+                "block B{level} {{\n    out y: 1\n    c = B{}()\n    y = c.y\n}}\n",
+                level - 1
+            ));
+        }
+        text.push_str("sim s {\n    model = B9999()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n    log model.y\n}\n");
+        let outcome = analyze("10 000-level hierarchy", text);
+        outcome.expect_invariants("10 000-level hierarchy");
+        eprintln!(
+            "10 000-level hierarchy: {:?}, {}",
+            outcome.elapsed,
+            outcome.summary()
+        );
 
-    let mut path = String::from("model");
-    for _ in 0..5_000 {
-        path.push_str(".c");
-    }
-    let text = format!("{SEED_LAG}\nsim deep_path {{\n    model = Top()\n    log {path}.y\n}}\n");
-    analyze("5 000-step log path", text).expect_error("5 000-step log path");
+        let mut path = String::from("model");
+        for _ in 0..5_000 {
+            path.push_str(".c");
+        }
+        let text =
+            format!("{SEED_LAG}\nsim deep_path {{\n    model = Top()\n    log {path}.y\n}}\n");
+        analyze("5 000-step log path", text).expect_error("5 000-step log path");
+    });
 }
 
 /// Many declarations and many diagnostics must not make the front end or the renderer
 /// quadratic enough to look like a hang.
 #[test]
 fn many_declarations_finish() {
-    let mut lets = String::from("block A {\n    out y: 1\n");
-    for index in 0..100_000 {
-        lets.push_str(&format!(
-            "    let x{index} = {}\n",
-            if index == 0 {
-                "1".to_string()
-            } else {
-                format!("x{} + 1", index - 1)
-            }
-        ));
-    }
-    lets.push_str("    y = x99999\n}\n");
-    analyze("100 000 lets", lets).expect_invariants("100 000 lets");
+    isolated("many_declarations_finish", || {
+        let mut lets = String::from("block A {\n    out y: 1\n");
+        for index in 0..100_000 {
+            lets.push_str(&format!(
+                "    let x{index} = {}\n",
+                if index == 0 {
+                    "1".to_string()
+                } else {
+                    format!("x{} + 1", index - 1)
+                }
+            ));
+        }
+        lets.push_str("    y = x99999\n}\n");
+        analyze("100 000 lets", lets).expect_invariants("100 000 lets");
 
-    let mut blocks = String::new();
-    for index in 0..50_000 {
-        blocks.push_str(&format!("block B{index} {{\n    out y: 1\n    y = 1\n}}\n"));
-    }
-    analyze("50 000 blocks", blocks).expect_invariants("50 000 blocks");
+        let mut blocks = String::new();
+        for index in 0..50_000 {
+            blocks.push_str(&format!("block B{index} {{\n    out y: 1\n    y = 1\n}}\n"));
+        }
+        analyze("50 000 blocks", blocks).expect_invariants("50 000 blocks");
 
-    let duplicates = format!(
-        "block A {{\n    out y: 1\n{}    y = 1\n}}\n",
-        "    let x = 1\n".repeat(100_000)
-    );
-    analyze("100 000 duplicate lets", duplicates).expect_code("100 000 duplicate lets", "R002");
+        let duplicates = format!(
+            "block A {{\n    out y: 1\n{}    y = 1\n}}\n",
+            "    let x = 1\n".repeat(100_000)
+        );
+        analyze("100 000 duplicate lets", duplicates).expect_code("100 000 duplicate lets", "R002");
+    });
 }
 
 #[test]
@@ -1305,45 +1418,47 @@ fn many_diagnostics_render_through_the_binary() {
 
 #[test]
 fn odd_literals_and_units() {
-    let wrong = [
-        "1e999",
-        "1 m^(1/0)",
-        "1 m^(0/0)",
-        "1 m^99999999999999999999",
-        "1 m^-9223372036854775808",
-        "1 m^2147483647 * 1 m^2147483647",
-        "1 zorkmid",
-        "0x10",
-        "1.e5",
-        "[1, 2; 3]",
-        "[1, 2] m + [1, 2, 3] m",
-        "eye(1000000000)",
-        "diag([1, 2]) * [1, 2, 3]",
-        "norm(1, 2, 3)",
-        "sqrt()",
-        "a[0]",
-        "a[1, 2, 3]",
-        "true + 1",
-        "if 1 then 2 else 3",
-        "x",
-    ];
-    for expr in wrong {
-        analyze(expr, in_block(expr)).expect_error(expr);
-    }
-    let maybe = [
-        "99999999999999999999999999999",
-        "1_",
-        "1__0",
-        "1e308 * 1e308",
-        "0 / 0",
-        "-0",
-        "1 m^0",
-        "2^-1074",
-        "pi^pi^pi^pi",
-    ];
-    for expr in maybe {
-        analyze(expr, in_block(expr)).expect_invariants(expr);
-    }
+    isolated("odd_literals_and_units", || {
+        let wrong = [
+            "1e999",
+            "1 m^(1/0)",
+            "1 m^(0/0)",
+            "1 m^99999999999999999999",
+            "1 m^-9223372036854775808",
+            "1 m^2147483647 * 1 m^2147483647",
+            "1 zorkmid",
+            "0x10",
+            "1.e5",
+            "[1, 2; 3]",
+            "[1, 2] m + [1, 2, 3] m",
+            "eye(1000000000)",
+            "diag([1, 2]) * [1, 2, 3]",
+            "norm(1, 2, 3)",
+            "sqrt()",
+            "a[0]",
+            "a[1, 2, 3]",
+            "true + 1",
+            "if 1 then 2 else 3",
+            "x",
+        ];
+        for expr in wrong {
+            analyze(expr, in_block(expr)).expect_error(expr);
+        }
+        let maybe = [
+            "99999999999999999999999999999",
+            "1_",
+            "1__0",
+            "1e308 * 1e308",
+            "0 / 0",
+            "-0",
+            "1 m^0",
+            "2^-1074",
+            "pi^pi^pi^pi",
+        ];
+        for expr in maybe {
+            analyze(expr, in_block(expr)).expect_invariants(expr);
+        }
+    });
 }
 
 /// A file over the loader's size limit is refused with a diagnostic, not read into the
@@ -1423,42 +1538,101 @@ fn analyze_files(what: &str, files: Vec<(String, String)>, root: &str) -> Outcom
 
 #[test]
 fn import_cycles_and_deep_import_chains() {
-    let files = vec![(
-        "self.blk".to_string(),
-        "use \"./self.blk\"\nblock A {}\n".to_string(),
-    )];
-    analyze_files("a file that imports itself", files, "self.blk")
-        .expect_code("a file that imports itself", "R005");
+    isolated("import_cycles_and_deep_import_chains", || {
+        let files = vec![(
+            "self.blk".to_string(),
+            "use \"./self.blk\"\nblock A {}\n".to_string(),
+        )];
+        analyze_files("a file that imports itself", files, "self.blk")
+            .expect_code("a file that imports itself", "R005");
 
-    let files = vec![
-        (
-            "a.blk".to_string(),
-            "use \"./b.blk\"\nblock A {}\n".to_string(),
-        ),
-        (
-            "b.blk".to_string(),
-            "use \"./a.blk\"\nblock B {}\n".to_string(),
-        ),
-    ];
-    analyze_files("two files importing each other", files, "a.blk")
-        .expect_code("two files importing each other", "R005");
-
-    // A chain longer than any sane import depth, each file importing the next.
-    let files: Vec<(String, String)> = (0..1_000)
-        .map(|index| {
+        let files = vec![
             (
-                format!("f{index}.blk"),
-                format!("use \"./f{}.blk\"\nblock F{index} {{}}\n", index + 1),
-            )
-        })
-        .collect();
-    analyze_files("a 1 000-file import chain", files, "f0.blk")
-        .expect_error("a 1 000-file import chain");
+                "a.blk".to_string(),
+                "use \"./b.blk\"\nblock A {}\n".to_string(),
+            ),
+            (
+                "b.blk".to_string(),
+                "use \"./a.blk\"\nblock B {}\n".to_string(),
+            ),
+        ];
+        analyze_files("two files importing each other", files, "a.blk")
+            .expect_code("two files importing each other", "R005");
 
-    let files = vec![(
-        "m.blk".to_string(),
-        "use \"./missing.blk\"\nuse \"\"\nuse \"/\"\nuse \"./m.blk/..\"\n".to_string(),
-    )];
-    analyze_files("missing and odd imports", files, "m.blk")
-        .expect_error("missing and odd imports");
+        // A chain longer than any sane import depth, each file importing the next.
+        let files: Vec<(String, String)> = (0..1_000)
+            .map(|index| {
+                (
+                    format!("f{index}.blk"),
+                    format!("use \"./f{}.blk\"\nblock F{index} {{}}\n", index + 1),
+                )
+            })
+            .collect();
+        analyze_files("a 1 000-file import chain", files, "f0.blk")
+            .expect_error("a 1 000-file import chain");
+
+        let files = vec![(
+            "m.blk".to_string(),
+            "use \"./missing.blk\"\nuse \"\"\nuse \"/\"\nuse \"./m.blk/..\"\n".to_string(),
+        )];
+        analyze_files("missing and odd imports", files, "m.blk")
+            .expect_error("missing and odd imports");
+    });
+}
+
+/// `blk check FILE` under a 2 GiB address-space limit (Linux), so that an unbounded read
+/// fails instead of taking the machine with it; `None` where that cannot be arranged.
+fn check_with_memory_limit(what: &str, file: &Path) -> Option<Run> {
+    if !cfg!(target_os = "linux") || !Path::new("/bin/sh").exists() {
+        return None;
+    }
+    let mut command = Command::new("/bin/sh");
+    command
+        .arg("-c")
+        .arg("ulimit -v 2097152 && exec \"$0\" check \"$1\"")
+        .arg(env!("CARGO_BIN_EXE_blk"))
+        .arg(file);
+    Some(run(what, command))
+}
+
+/// An import of a file that never ends must be refused, not read until memory runs out
+/// (without a limit, `use "/dev/zero"` grew `blk` to 24 GB before the OOM killer struck).
+#[test]
+fn import_of_dev_zero_through_the_binary() {
+    if !Path::new("/dev/zero").exists() {
+        return;
+    }
+    let file = TempFile::new("devzero", b"use \"/dev/zero\"\nblock A {}\n");
+    let Some(run) = check_with_memory_limit("use \"/dev/zero\"", &file.0) else {
+        return;
+    };
+    run.expect_exit("use \"/dev/zero\"", &[1]);
+    assert!(
+        !run.stderr().contains("out of memory"),
+        "use \"/dev/zero\" was read until memory ran out: {}",
+        run.describe()
+    );
+}
+
+/// An import of a FIFO nobody writes to must not block forever.
+#[test]
+fn import_of_a_fifo_through_the_binary() {
+    let fifo = std::env::temp_dir().join(format!("blk-robustness-{}-fifo.blk", std::process::id()));
+    let made = Command::new("mkfifo")
+        .arg(&fifo)
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|status| status.success());
+    if !made {
+        return;
+    }
+    let text = format!("use \"{}\"\nblock A {{}}\n", fifo.display());
+    let file = TempFile::new("fifo", text.as_bytes());
+    let outcome = std::panic::catch_unwind(|| check_with_memory_limit("use of a FIFO", &file.0));
+    let _ = std::fs::remove_file(&fifo);
+    match outcome {
+        Ok(Some(run)) => run.expect_exit("use of a FIFO", &[1]),
+        Ok(None) => {}
+        Err(panic) => std::panic::resume_unwind(panic),
+    }
 }

@@ -141,3 +141,44 @@ fn blk_run_writes_a_csv_with_units_and_provenance() {
     assert!(svg_text.starts_with("<svg") || svg_text.starts_with("<?xml"));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_run_time_fault_names_time_instance_and_equation_and_keeps_the_rows() {
+    let dir = std::env::temp_dir().join(format!("blk-fault-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let model = dir.join("sink.blk");
+    std::fs::write(
+        &model,
+        "block Sink {\n    out y: m\n    state h: m = 1 m\n    der h = -1 m/s\n    y = sqrt(h * 1 m)\n}\n\nsim fall {\n    model = Sink()\n    solver = rk4(dt = 10 ms)\n    stop = 3 s\n    log model.y every 100 ms\n}\n",
+    )
+    .expect("write the model");
+    let csv = dir.join("fall.csv");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_blk"))
+        .arg("run")
+        .arg(&model)
+        .arg("-o")
+        .arg(&csv)
+        .output()
+        .expect("blk runs");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("S101") && stderr.contains("run-time fault at t = "),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("model") && stderr.contains("sqrt"),
+        "the fault names the instance and the operation: {stderr}"
+    );
+    let text = std::fs::read_to_string(&csv).expect("the partial CSV is kept");
+    assert!(
+        text.lines()
+            .next()
+            .is_some_and(|line| line.contains("\"status\":\"partial\"")),
+        "{text}"
+    );
+    // h reaches 0 at t = 1 s: the rows up to there are kept.
+    let rows = text.lines().filter(|line| !line.starts_with('#')).count() - 1;
+    assert!((10..=11).contains(&rows), "{rows} rows");
+    let _ = std::fs::remove_dir_all(dir);
+}
