@@ -998,28 +998,7 @@ impl Lowering<'_> {
 
     /// The slots of a study path, and the element offset of a component.
     fn path_slots(&self, path: &SignalPath) -> Option<(SlotRange, Option<u32>)> {
-        let mut node = 0usize;
-        for step in &path.instances {
-            let element = match &step.index {
-                Some(index) => {
-                    consteval::eval(
-                        index,
-                        ConstEnv {
-                            program: self.program,
-                            block: None,
-                            locals: None,
-                        },
-                    )?
-                    .scalar()? as usize
-                        - 1
-                }
-                None => 0,
-            };
-            node = *self.nodes[node]
-                .children
-                .get(step.instance.index())?
-                .get(element)?;
-        }
+        let node = self.node_of(path)?;
         let (_, local) = path.signal?;
         let slots = self.nodes[node]
             .slots

@@ -803,6 +803,16 @@ impl<'l> Lowering<'l> {
         None
     }
 
+    /// The names of the blocks in a file's scope (for suggestions).
+    fn block_names(&self, file: FileId) -> Vec<String> {
+        self.program.scopes[file.0 as usize]
+            .items
+            .iter()
+            .filter(|(_, item)| matches!(item, ItemRef::Block(_)))
+            .map(|(name, _)| name.clone())
+            .collect()
+    }
+
     fn unknown_block(&mut self, callee: &Ident, target: &Ident, context: Context) {
         let file = context.file;
         if self.lost_to_import(file, &callee.name) {
@@ -832,12 +842,7 @@ impl<'l> Lowering<'l> {
             );
             return;
         }
-        let candidates: Vec<String> = self.program.scopes[file.0 as usize]
-            .items
-            .iter()
-            .filter(|(_, item)| matches!(item, ItemRef::Block(_)))
-            .map(|(name, _)| name.clone())
-            .collect();
+        let candidates = self.block_names(file);
         let mut diagnostic = Diagnostic::new(
             Code::UnknownName,
             format!("unknown block `{}`", callee.name),
@@ -1876,12 +1881,7 @@ impl<'l> Lowering<'l> {
             return error_expr(span);
         };
         let Some(ItemRef::Block(block)) = self.lookup_item(context.file, &callee.name) else {
-            let candidates: Vec<String> = self.program.scopes[context.file.0 as usize]
-                .items
-                .iter()
-                .filter(|(_, item)| matches!(item, ItemRef::Block(_)))
-                .map(|(name, _)| name.clone())
-                .collect();
+            let candidates = self.block_names(context.file);
             let mut diagnostic = Diagnostic::new(
                 Code::NotABlock,
                 format!("no block `{}` in scope", callee.name),
