@@ -142,7 +142,8 @@ pub fn read_unit_in_scope(
         }
     }
     if read.is_some() {
-        for factor in &unit.factors {
+        // Only factors after the first: `2 m / t` is the trap; `0.5 s` is plainly a unit.
+        for factor in unit.factors.iter().skip(1) {
             if is_name(&factor.name.name)
                 && !unit_params
                     .iter()

@@ -47,6 +47,9 @@ pub struct RunPlan {
     pub columns: Vec<LogColumn>,
     /// Seed.
     pub seed: u64,
+    /// First slots of the `quat` states, renormalized to unit length after every
+    /// accepted step (a rotation stays a rotation).
+    pub unit_quaternions: Vec<usize>,
 }
 
 /// A sim ready to compile and run.
@@ -247,6 +250,12 @@ pub fn elaborate(
         every,
         columns,
         seed: constant("seed", 0.0) as u64,
+        unit_quaternions: model
+            .states
+            .iter()
+            .filter(|state| state.slots.shape == Shape::Quat)
+            .map(|state| state.slots.start as usize)
+            .collect(),
     };
     Ok(Elaborated { model, plan })
 }

@@ -133,6 +133,19 @@ pub fn run(
             return Ok(report);
         }
         report.steps += 1;
+        for &start in &plan.unit_quaternions {
+            if let Some(q) = x.get_mut(start..start + 4) {
+                let norm = q
+                    .iter()
+                    .map(|component| component * component)
+                    .sum::<f64>()
+                    .sqrt();
+                if norm > 0.0 {
+                    let scale = 1.0 / norm;
+                    q.iter_mut().for_each(|component| *component *= scale);
+                }
+            }
+        }
         if let Err(fault) = evaluator.evaluate_all(t, &x) {
             report.end = RunEnd::Fault(fault);
             return Ok(report);

@@ -182,3 +182,62 @@ fn a_run_time_fault_names_time_instance_and_equation_and_keeps_the_rows() {
     assert!((10..=11).contains(&rows), "{rows} rows");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// WORKLOAD.md's reference final state at 60 s (hand-written native Rust, 17 digits).
+const REFERENCE_60S: [f64; 14] = [
+    6.3756043636919986e6,
+    2.2506023429461495e-9,
+    1.7912922634935097e4,
+    -3.0051206524920531e2,
+    2.7325048060944369e-11,
+    2.1420077709632730e2,
+    2.0908769092422544e-1,
+    2.4759636764629087e-1,
+    3.3257792519872165e-1,
+    -8.8564682571714337e-1,
+    6.7946862297382345e-5,
+    5.0887887420517572e-2,
+    1.1545731193148247e-2,
+    6.8032293606468756e-5,
+];
+
+#[test]
+fn the_benchmark_model_ends_on_the_reference_state() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/bench/ballistic6dof.blk");
+    let (analysis, ids) = sims(&file);
+    let elaborated = elaborate(&analysis.program, &analysis.checked, ids[0]).expect("elaborates");
+    let names: Vec<&str> = elaborated
+        .plan
+        .columns
+        .iter()
+        .map(|column| column.name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "r.x", "r.y", "r.z", "v.x", "v.y", "v.z", "q.x", "q.y", "q.z", "q.w", "w.x", "w.y",
+            "w.z", "xf"
+        ]
+    );
+    let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
+    let (report, rows) = rows(&mut compiled, &elaborated);
+    assert_eq!(report.steps, 60_000);
+    assert_eq!(rows.len(), 601, "every 100 steps from t = 0 to 60 s");
+    let last = rows.last().expect("rows");
+    assert_eq!(last[0], 60.0);
+    for (index, (value, reference)) in last[1..].iter().zip(REFERENCE_60S).enumerate() {
+        if index == 1 || index == 4 {
+            // ry and vy are round-off driven (WORKLOAD.md §4, §5): same magnitude only.
+            assert!(
+                value.abs() < 1e-8 && value.abs() > 1e-12,
+                "component {index}: {value}"
+            );
+            continue;
+        }
+        let relative = ((value - reference) / reference).abs();
+        assert!(
+            relative < 1e-9,
+            "component {index}: {value} vs {reference} ({relative:e} relative)"
+        );
+    }
+}
