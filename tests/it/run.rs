@@ -184,6 +184,8 @@ fn a_run_time_fault_names_time_instance_and_equation_and_keeps_the_rows() {
 }
 
 /// WORKLOAD.md's reference final state at 60 s (hand-written native Rust, 17 digits).
+// The digits are WORKLOAD.md's, as published: more than an f64 holds is the point of 17.
+#[allow(clippy::excessive_precision)]
 const REFERENCE_60S: [f64; 14] = [
     6.3756043636919986e6,
     2.2506023429461495e-9,
