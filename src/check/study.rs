@@ -42,6 +42,8 @@ pub fn check_study(
         StudyKind::Dispersion => DISPERSION_SETTINGS,
     };
     let mut seen: Vec<(String, Span)> = Vec::new();
+    let mut varied: Vec<(String, Span)> = Vec::new();
+    let mut columns: Vec<(String, Span)> = Vec::new();
     // The model first: paths are typed against it.
     for stmt in &study.stmts {
         if let StudyStmt::Setting { key, value, .. } = stmt
@@ -170,6 +172,30 @@ pub fn check_study(
                 }
                 for entry in entries {
                     log_entry(&mut checker, entry);
+                    let name = match (&entry.alias, &entry.path.kind) {
+                        (Some(alias), _) => Some(alias.name.clone()),
+                        (None, ExprKind::Path(path)) => Some(path.text.clone()),
+                        _ => None,
+                    };
+                    if let Some(name) = name {
+                        if let Some((_, previous)) =
+                            columns.iter().find(|(column, _)| *column == name)
+                        {
+                            let previous = *previous;
+                            checker.diagnostics.push(
+                                Diagnostic::new(
+                                    Code::SettingTwice,
+                                    format!("column `{name}` is logged twice"),
+                                    entry.span,
+                                    "logged again here",
+                                )
+                                .with_label(previous, "first logged here")
+                                .with_help("give one of them another name with `as`"),
+                            );
+                        } else {
+                            columns.push((name, entry.span));
+                        }
+                    }
                 }
                 if let Some(every) = every {
                     if study.kind == StudyKind::Dispersion {
@@ -181,6 +207,18 @@ pub fn check_study(
                         ));
                     } else {
                         time_value(&mut checker, every, "`every`");
+                        if checker
+                            .const_value(every)
+                            .and_then(|value| value.scalar())
+                            .is_some_and(|every| every <= 0.0)
+                        {
+                            checker.diagnostics.push(Diagnostic::new(
+                                Code::InvalidArgument,
+                                "`every` must be a positive time",
+                                every.span,
+                                "not positive",
+                            ));
+                        }
                     }
                 }
                 let _ = span;
@@ -195,9 +233,49 @@ pub fn check_study(
                     );
                     continue;
                 }
+                if let ExprKind::Path(path) = &target.kind {
+                    if let Some((_, previous)) = varied.iter().find(|(text, _)| *text == path.text)
+                    {
+                        let previous = *previous;
+                        checker.diagnostics.push(
+                            Diagnostic::new(
+                                Code::SettingTwice,
+                                format!("`{}` is varied twice", path.text),
+                                target.span,
+                                "varied again here",
+                            )
+                            .with_label(previous, "first varied here"),
+                        );
+                        continue;
+                    }
+                    varied.push((path.text.clone(), target.span));
+                }
                 vary(&mut checker, target, dist);
             }
         }
+    }
+    // Times that cannot describe a run.
+    let time_of = |checker: &BlockChecker, key: &str| {
+        study.stmts.iter().find_map(|stmt| match stmt {
+            StudyStmt::Setting {
+                key: found, value, ..
+            } if found.name == key => checker
+                .const_value(value)
+                .and_then(|value| value.scalar())
+                .map(|time| (time, value.span)),
+            _ => None,
+        })
+    };
+    if let (Some((start, _)), Some((stop, stop_span))) =
+        (time_of(&checker, "start"), time_of(&checker, "stop"))
+        && stop <= start
+    {
+        checker.diagnostics.push(Diagnostic::new(
+            Code::InvalidArgument,
+            format!("the sim stops at {stop} s, before it starts at {start} s"),
+            stop_span,
+            "not after the start",
+        ));
     }
     let required: &[&str] = match study.kind {
         StudyKind::Sim => &["model", "solver", "stop"],
@@ -490,6 +568,52 @@ fn log_entry(checker: &mut BlockChecker, entry: &LogEntry) {
     }
 }
 
+/// Bounds a distribution's constant arguments must respect: `uniform(low, high)` with
+/// low ≤ high, `normal(mean, sd)` with sd ≥ 0 (scalars only; vectors are element-wise
+/// and not compared here).
+fn distribution_bounds(
+    checker: &mut BlockChecker,
+    name: &str,
+    args: &[(Option<crate::syntax::ast::Ident>, Expr)],
+    span: Span,
+) {
+    let scalar = |checker: &BlockChecker, index: usize| {
+        args.get(index)
+            .and_then(|(_, value)| checker.const_value(value))
+            .and_then(|value| value.scalar())
+    };
+    match name {
+        "uniform" => {
+            if let (Some(low), Some(high)) = (scalar(checker, 0), scalar(checker, 1))
+                && low > high
+            {
+                checker.diagnostics.push(
+                    Diagnostic::new(
+                        Code::InvalidArgument,
+                        "`uniform(low, high)` has low above high",
+                        span,
+                        "empty interval",
+                    )
+                    .with_help("swap the bounds"),
+                );
+            }
+        }
+        "normal" => {
+            if let Some(sd) = scalar(checker, 1)
+                && sd < 0.0
+            {
+                checker.diagnostics.push(Diagnostic::new(
+                    Code::InvalidArgument,
+                    "`normal(mean, sd)` has a negative standard deviation",
+                    span,
+                    "negative sd",
+                ));
+            }
+        }
+        _ => {}
+    }
+}
+
 fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
     let ExprKind::Path(path) = &target.kind else {
         if !matches!(target.kind, ExprKind::Error) {
@@ -561,6 +685,7 @@ fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
         );
         return;
     }
+    distribution_bounds(checker, &name.name, args, dist.span);
     for (_, value) in args {
         let Some(found) = checker.infer(value) else {
             continue;
