@@ -143,7 +143,7 @@ pub fn elaborate(
     }
     let mut slot_count = 0u32;
     lowering.allocate(&mut slot_count);
-    let model = lowering.equations(slot_count, instance);
+    let model = lowering.equations(instance);
     let constant = |name: &str, default: f64| -> f64 {
         settings
             .get(name)
@@ -386,7 +386,7 @@ impl Lowering<'_> {
                 });
             }
         }
-        for (index, instance) in block.instances.iter().enumerate() {
+        for instance in &block.instances {
             let mut children = Vec::new();
             let Some(child_block) = instance.block else {
                 self.nodes[id].children.push(children);
@@ -424,7 +424,6 @@ impl Lowering<'_> {
             if let Some(array) = &instance.array {
                 self.nodes[id].loop_values.remove(&array.var);
             }
-            let _ = index;
             self.nodes[id].children.push(children);
         }
         id
@@ -536,7 +535,7 @@ impl Lowering<'_> {
         unit
     }
 
-    fn equations(&mut self, slot_count: u32, root: &Instance) -> FlatModel {
+    fn equations(&mut self, root: &Instance) -> FlatModel {
         let mut equations: Vec<FlatEquation> = Vec::new();
         let mut initial: Vec<FlatEquation> = Vec::new();
         let mut states = Vec::new();
@@ -557,7 +556,6 @@ impl Lowering<'_> {
                 self.nodes[node].slots[index].map(|slots| slots.len() as u32)
             })
             .sum();
-        let _ = slot_count;
         let mut driven: std::collections::HashSet<(usize, LocalId)> =
             std::collections::HashSet::new();
         for node in 0..self.nodes.len() {
@@ -685,15 +683,14 @@ impl Lowering<'_> {
                     .get(instance_index)
                     .cloned()
                     .unwrap_or_default();
+                // The loop values once per instance, not once per element.
+                let values: Vec<f64> = instance
+                    .array
+                    .as_ref()
+                    .map(|array| self.iterate(node, array))
+                    .unwrap_or_default();
                 for (position, child) in children.iter().enumerate() {
-                    if let (Some(array), Some(values)) = (
-                        &instance.array,
-                        instance
-                            .array
-                            .as_ref()
-                            .map(|array| self.iterate(node, array)),
-                    ) && let Some(value) = values.get(position)
-                    {
+                    if let (Some(array), Some(value)) = (&instance.array, values.get(position)) {
                         self.nodes[node].loop_values.insert(array.var, *value);
                     }
                     for arg in &instance.args {

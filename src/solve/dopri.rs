@@ -259,20 +259,11 @@ impl DopriStepper {
     }
 
     pub(super) fn interpolate(&self, t: f64, out: &mut [f64]) {
-        let Some((t_start, t_end, h)) = self.last else {
-            for (value, start) in out.iter_mut().zip(&self.x_start) {
-                *value = *start;
-            }
+        let Some((t_start, h)) =
+            super::dense_endpoints(self.last, t, &self.x_start, &self.x_end, out)
+        else {
             return;
         };
-        if t == t_end {
-            out.copy_from_slice(&self.x_end);
-            return;
-        }
-        if t == t_start {
-            out.copy_from_slice(&self.x_start);
-            return;
-        }
         let theta = (t - t_start) / h;
         let theta1 = 1.0 - theta;
         let [k1, _, k3, k4, k5, k6, k7] = &self.k;

@@ -231,21 +231,11 @@ impl FixedStepper {
     }
 
     pub(super) fn interpolate(&self, t: f64, out: &mut [f64]) {
-        let Some((t_start, t_end, h)) = self.last else {
-            // No step yet, or the last one failed: the last known state.
-            for (value, start) in out.iter_mut().zip(&self.x_start) {
-                *value = *start;
-            }
+        let Some((t_start, h)) =
+            super::dense_endpoints(self.last, t, &self.x_start, &self.x_end, out)
+        else {
             return;
         };
-        if t == t_end {
-            out.copy_from_slice(&self.x_end);
-            return;
-        }
-        if t == t_start {
-            out.copy_from_slice(&self.x_start);
-            return;
-        }
         let theta = (t - t_start) / h;
         match self.scheme {
             Scheme::Euler => {

@@ -420,6 +420,33 @@ impl Integrator {
     }
 }
 
+/// Dense output where no interpolation is needed: before any step (or after a failed one)
+/// the last known state, and the exact ends of the last step. Returns the step's start and
+/// length when `t` lies inside it and the method must interpolate.
+pub(super) fn dense_endpoints(
+    last: Option<(f64, f64, f64)>,
+    t: f64,
+    x_start: &[f64],
+    x_end: &[f64],
+    out: &mut [f64],
+) -> Option<(f64, f64)> {
+    let Some((t_start, t_end, h)) = last else {
+        for (value, start) in out.iter_mut().zip(x_start) {
+            *value = *start;
+        }
+        return None;
+    };
+    if t == t_end {
+        out.copy_from_slice(x_end);
+        return None;
+    }
+    if t == t_start {
+        out.copy_from_slice(x_start);
+        return None;
+    }
+    Some((t_start, h))
+}
+
 /// The first non-finite (NaN or infinite) entry of `x`, if any.
 pub fn check_finite(x: &[f64]) -> Result<(), usize> {
     // A test without early exit first (it vectorizes: this runs after every step), then the
