@@ -4,8 +4,10 @@
 //! (or JSON on stdout), exit code 0 (clean or warnings), 1 (errors in the model), 2 (usage).
 //! This is the terminal edge: the only place besides `lsp` that renders diagnostics.
 
+mod mc;
 mod render;
 mod run;
+mod study;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -51,6 +53,34 @@ enum Command {
         /// Also plot the logged signals (`.svg` or `.png`).
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Override a param for this run: `--set model.body.mass=60 kg` (unit-checked).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Run a dispersion (Monte Carlo): one table row per run with its realized values and
+    /// recorded outputs, and summary statistics.
+    Mc {
+        /// The model file.
+        file: PathBuf,
+        /// Which dispersion (needed when the file has several).
+        #[arg(long)]
+        dispersion: Option<String>,
+        /// Number of runs (default: the dispersion's `runs`).
+        #[arg(long)]
+        runs: Option<u64>,
+        /// Parallel jobs (default: every core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only shard i of N (`--shard 0/8` … `7/8`, 0-based); the shards' rows concatenate
+        /// to the whole table.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Output CSV (default: `<dispersion>.csv`).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Override a param in every run: `--set model.body.mass=60 kg` (unit-checked).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        sets: Vec<String>,
     },
     /// Print the long explanation of a diagnostic code (e.g. `blk explain U001`).
     Explain {
@@ -115,7 +145,31 @@ pub fn main() -> ExitCode {
             sim,
             output,
             plot,
-        } => run::run(&file, sim.as_deref(), output.as_deref(), plot.as_deref()),
+            sets,
+        } => run::run(&run::RunArgs {
+            file: &file,
+            sim: sim.as_deref(),
+            output: output.as_deref(),
+            plot: plot.as_deref(),
+            sets: &sets,
+        }),
+        Command::Mc {
+            file,
+            dispersion,
+            runs,
+            jobs,
+            shard,
+            output,
+            sets,
+        } => mc::mc(&mc::McArgs {
+            file: &file,
+            dispersion: dispersion.as_deref(),
+            runs,
+            jobs,
+            shard: shard.as_deref(),
+            output: output.as_deref(),
+            sets: &sets,
+        }),
     }
 }
 

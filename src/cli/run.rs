@@ -4,49 +4,45 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use super::{DiskLoader, render_human};
+use super::render_human;
+use super::study::{INTERRUPTED, Progress, catch_interrupts, prepare, print};
 use crate::base::{Code, Diagnostic};
-use crate::front::{self, Analysis};
 use crate::output::{Column, HistoryWriter, Provenance, RunStatus, Series, plot};
-use crate::resolve::RootSource;
-use crate::resolve::hir::StudyId;
-use crate::solve::run::{RunEnd, run as run_plan};
+use crate::solve::run::{Control, RunEnd, run_with};
 use crate::syntax::ast::StudyKind;
 
+/// What `blk run` was asked.
+pub struct RunArgs<'a> {
+    /// The model file.
+    pub file: &'a Path,
+    /// Which sim.
+    pub sim: Option<&'a str>,
+    /// Output CSV.
+    pub output: Option<&'a Path>,
+    /// Plot file.
+    pub plot: Option<&'a Path>,
+    /// `--set path=value`.
+    pub sets: &'a [String],
+}
+
 /// Run a sim of a file.
-pub fn run(
-    file: &Path,
-    sim: Option<&str>,
-    output: Option<&Path>,
-    plot_path: Option<&Path>,
-) -> ExitCode {
-    if !file.is_file() {
-        eprintln!("error: cannot read `{}`: no such file", file.display());
-        return ExitCode::from(2);
-    }
-    let analysis = front::analyze(&DiskLoader, &[RootSource::Path(file.to_path_buf())]);
-    let errors: Vec<Diagnostic> = analysis
-        .diagnostics
-        .iter()
-        .filter(|d| d.is_error())
-        .cloned()
-        .collect();
-    if !errors.is_empty() {
-        let _ =
-            std::io::stderr().write_all(render_human(analysis.sources(), &errors, 100).as_bytes());
-        eprintln!("{}", super::summary(errors.len(), 0));
-        return ExitCode::from(1);
-    }
-    let Some((sim_id, sim_name)) = pick_sim(&analysis, sim) else {
-        return ExitCode::from(2);
+pub fn run(args: &RunArgs) -> ExitCode {
+    let (file, output, plot_path) = (args.file, args.output, args.plot);
+    let prepared = match prepare(file, StudyKind::Sim, args.sim, args.sets) {
+        Ok(prepared) => prepared,
+        Err(code) => return code,
     };
-    let elaborated = match crate::elab::elaborate(&analysis.program, &analysis.checked, sim_id) {
+    let analysis = &prepared.analysis;
+    let sim_name = prepared.name.clone();
+    let elaborated = match crate::elab::elaborate_with(
+        &analysis.program,
+        &analysis.checked,
+        prepared.study,
+        &prepared.overrides,
+        &[],
+    ) {
         Ok(elaborated) => elaborated,
-        Err(diagnostics) => {
-            let _ = std::io::stderr()
-                .write_all(render_human(analysis.sources(), &diagnostics, 100).as_bytes());
-            return ExitCode::from(1);
-        }
+        Err(diagnostics) => return print(analysis, &diagnostics),
     };
     let mut compiled = match crate::eval::compile(&elaborated.model) {
         Ok(compiled) => compiled,
@@ -65,14 +61,16 @@ pub fn run(
             .iter()
             .map(|column| Column::new(column.name.clone(), column.unit.clone())),
     );
-    let source = std::fs::read(file).unwrap_or_default();
     let mut provenance = Provenance::new(
         &file.display().to_string(),
-        &source,
+        &prepared.source,
         &sim_name,
         &plan.solver.0,
     )
     .with_seed(plan.seed);
+    if !prepared.sets.is_empty() {
+        provenance = provenance.with_extra("set", prepared.sets.clone());
+    }
     for (key, value) in &plan.solver.1 {
         provenance = provenance.with_setting(key, *value);
     }
@@ -96,7 +94,24 @@ pub fn run(
         }
         writer.push_row(&values)
     };
-    let report = match run_plan(&mut compiled, plan, &mut on_row) {
+    catch_interrupts();
+    let span = (plan.stop - plan.start).max(0.0);
+    let progress = Progress::new(
+        1000,
+        "{bar:40} {percent:>3}% of the simulated time, ETA {eta}",
+    );
+    let on_progress = |t: f64| {
+        if span > 0.0 {
+            progress.set(((t - plan.start) / span * 1000.0) as u64);
+        }
+    };
+    let control = Control {
+        cancel: Some(&INTERRUPTED),
+        progress: Some(&on_progress),
+    };
+    let outcome = run_with(&mut compiled, plan, &mut on_row, control);
+    progress.finish();
+    let report = match outcome {
         Ok(report) => report,
         Err(message) => {
             let _ = writer.finish(RunStatus::Partial {
@@ -134,7 +149,19 @@ pub fn run(
                 ExitCode::from(1),
             )
         }
-        _ => (RunStatus::Complete, ExitCode::SUCCESS),
+        RunEnd::Cancelled(t) => {
+            eprintln!(
+                "interrupted at t = {t} s; the rows so far are in `{}`, marked partial",
+                output.display()
+            );
+            (
+                RunStatus::Partial {
+                    reason: format!("interrupted at t = {t} s"),
+                },
+                ExitCode::from(130),
+            )
+        }
+        RunEnd::StopTime | RunEnd::Event(_) => (RunStatus::Complete, ExitCode::SUCCESS),
     };
     if let Err(error) = writer.finish(status) {
         eprintln!("error: cannot write `{}`: {error}", output.display());
@@ -144,6 +171,7 @@ pub fn run(
         RunEnd::Event(t) => format!("stopped by its condition at t = {t} s"),
         RunEnd::StopTime => "reached its stop time".to_string(),
         RunEnd::Fault(_) => "stopped by a fault".to_string(),
+        RunEnd::Cancelled(_) => "interrupted".to_string(),
     };
     eprintln!(
         "{sim_name}: {} steps, {} rows → {} ({ended})",
@@ -168,44 +196,4 @@ pub fn run(
         }
     }
     code
-}
-
-/// The sim to run: the named one, or the only one of the root file.
-fn pick_sim(analysis: &Analysis, wanted: Option<&str>) -> Option<(StudyId, String)> {
-    let root = analysis.loaded.roots.first().copied()?;
-    let sims: Vec<(StudyId, String)> = analysis
-        .program
-        .studies
-        .iter()
-        .enumerate()
-        .filter(|(_, study)| study.kind == StudyKind::Sim && study.file == root)
-        .map(|(index, study)| (StudyId(index as u32), study.name.name.clone()))
-        .collect();
-    let names = || {
-        sims.iter()
-            .map(|(_, name)| name.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    match wanted {
-        Some(name) => {
-            let found = sims.iter().find(|(_, sim)| sim == name).cloned();
-            if found.is_none() {
-                eprintln!("error: no sim `{name}` in the file; its sims: {}", names());
-            }
-            found
-        }
-        None if sims.len() == 1 => sims.first().cloned(),
-        None if sims.is_empty() => {
-            eprintln!("error: the file defines no sim");
-            None
-        }
-        None => {
-            eprintln!(
-                "error: the file defines several sims ({}); choose one with --sim",
-                names()
-            );
-            None
-        }
-    }
 }

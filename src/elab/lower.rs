@@ -50,6 +50,69 @@ pub struct RunPlan {
     /// First slots of the `quat` states, renormalized to unit length after every
     /// accepted step (a rotation stays a rotation).
     pub unit_quaternions: Vec<usize>,
+    /// Values recorded at the end of a run (a dispersion's `record`), one per column.
+    pub records: Vec<LogColumn>,
+}
+
+/// Param values that replace arguments and defaults for one run, keyed by the param's
+/// instance path (`model.body.mass`, `model.sats[3].a`), in SI.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    values: HashMap<String, Vec<f64>>,
+}
+
+impl Overrides {
+    /// No overrides.
+    pub fn new() -> Overrides {
+        Overrides::default()
+    }
+
+    /// Set the param at `key` to `values` (its slots, in SI).
+    pub fn insert(&mut self, key: String, values: Vec<f64>) {
+        self.values.insert(key, values);
+    }
+
+    /// Add every value of `other`, replacing values set for the same keys.
+    pub fn extend(&mut self, other: Overrides) {
+        self.values.extend(other.values);
+    }
+
+    /// The value set for `key`.
+    pub fn get(&self, key: &str) -> Option<&[f64]> {
+        self.values.get(key).map(Vec::as_slice)
+    }
+}
+
+/// The key of a param path for [`Overrides`]: the instance path as elaboration names it
+/// (`model`, then `.child` or `.array[k]`, 1-based) and the param's name. `None` when the
+/// path does not name a param or an element index is not constant.
+pub fn param_key(program: &Program, path: &SignalPath) -> Option<String> {
+    let mut key = "model".to_string();
+    for step in &path.instances {
+        let instance = program
+            .block(step.parent)
+            .instances
+            .get(step.instance.index())?;
+        key.push('.');
+        key.push_str(&instance.name.name);
+        if let Some(index) = &step.index {
+            let env = ConstEnv {
+                program,
+                block: None,
+                locals: None,
+            };
+            let value = consteval::eval(index, env)?.scalar()?;
+            key.push_str(&format!("[{}]", value as i64));
+        }
+    }
+    let (block, local) = path.signal?;
+    let local = program.block(block).locals.get(local.index())?;
+    if local.kind != LocalKind::Param || !path.components.is_empty() {
+        return None;
+    }
+    key.push('.');
+    key.push_str(&local.name.name);
+    Some(key)
 }
 
 /// A sim ready to compile and run.
@@ -79,6 +142,7 @@ struct Node {
 struct Lowering<'p> {
     program: &'p Program,
     checked: &'p Checked,
+    overrides: &'p Overrides,
     nodes: Vec<Node>,
     diagnostics: Vec<Diagnostic>,
 }
@@ -88,6 +152,18 @@ pub fn elaborate(
     program: &Program,
     checked: &Checked,
     sim: StudyId,
+) -> Result<Elaborated, Vec<Diagnostic>> {
+    elaborate_with(program, checked, sim, &Overrides::new(), &[])
+}
+
+/// Elaborate a sim with some params overridden (`--set`, a dispersion's draws) and extra
+/// signals to record at the end of the run (a dispersion's `record`).
+pub fn elaborate_with(
+    program: &Program,
+    checked: &Checked,
+    sim: StudyId,
+    overrides: &Overrides,
+    records: &[LogEntry],
 ) -> Result<Elaborated, Vec<Diagnostic>> {
     let study = &program.studies[sim.index()];
     let fail = |message: &str, span: Span| {
@@ -129,6 +205,7 @@ pub fn elaborate(
     let mut lowering = Lowering {
         program,
         checked,
+        overrides,
         nodes: Vec::new(),
         diagnostics: Vec::new(),
     };
@@ -186,6 +263,10 @@ pub fn elaborate(
     let mut columns = Vec::new();
     for (entry, _) in &logs {
         lowering.columns(entry, &mut columns);
+    }
+    let mut recorded = Vec::new();
+    for entry in records {
+        lowering.columns(entry, &mut recorded);
     }
     let every = logs
         .iter()
@@ -256,8 +337,54 @@ pub fn elaborate(
             .filter(|state| state.slots.shape == Shape::Quat)
             .map(|state| state.slots.start as usize)
             .collect(),
+        records: recorded,
     };
     Ok(Elaborated { model, plan })
+}
+
+/// The unit text (as log columns show it) of each param path of a sim's model, `""` when
+/// dimensionless or unknown.
+pub fn param_units(
+    program: &Program,
+    checked: &Checked,
+    sim: StudyId,
+    paths: &[&SignalPath],
+) -> Vec<String> {
+    let study = &program.studies[sim.index()];
+    let instance = study.stmts.iter().find_map(|stmt| match stmt {
+        StudyStmt::Setting { key, value, .. } if key.name == "model" => match &value.kind {
+            ExprKind::Model(instance) => Some(instance.as_ref()),
+            _ => None,
+        },
+        _ => None,
+    });
+    let overrides = Overrides::new();
+    let mut lowering = Lowering {
+        program,
+        checked,
+        overrides: &overrides,
+        nodes: Vec::new(),
+        diagnostics: Vec::new(),
+    };
+    if let Some((instance, root_block)) = instance.and_then(|i| Some((i, i.block?))) {
+        let root_args: Vec<(LocalId, FlatExpr)> = instance
+            .args
+            .iter()
+            .filter_map(|arg| Some((arg.target?, lowering.constant_expr(&arg.value, None)?)))
+            .collect();
+        lowering.build(root_block, "model".to_string(), &root_args, None, 0);
+    }
+    paths
+        .iter()
+        .map(|path| {
+            lowering
+                .node_of(path)
+                .zip(path.signal)
+                .filter(|(node, _)| *node < lowering.nodes.len())
+                .map(|(node, (_, local))| lowering.signal_unit(node, local))
+                .unwrap_or_default()
+        })
+        .collect()
 }
 
 impl Lowering<'_> {
@@ -368,6 +495,14 @@ impl Lowering<'_> {
                 if local.kind != LocalKind::Param || self.nodes[id].params[index].is_some() {
                     continue;
                 }
+                let key = format!("{}.{}", self.nodes[id].path, local.name.name);
+                let shape = self.ty(block_id, LocalId(index as u32)).map(|ty| ty.shape);
+                if let (Some(values), Some(shape)) = (self.overrides.get(&key), shape)
+                    && values.len() == shape.slot_count()
+                {
+                    self.nodes[id].params[index] = Some(FlatExpr::Const(values.to_vec(), shape));
+                    continue;
+                }
                 let value = match args.iter().find(|(target, _)| target.index() == index) {
                     Some((_, value)) => Some(value.clone()),
                     None => local
@@ -375,7 +510,6 @@ impl Lowering<'_> {
                         .as_ref()
                         .and_then(|default| self.constant_expr(default, Some(id))),
                 };
-                let shape = self.ty(block_id, LocalId(index as u32)).map(|ty| ty.shape);
                 self.nodes[id].params[index] = value.map(|value| match (value, shape) {
                     (FlatExpr::Const(values, _), Some(shape))
                         if values.len() == shape.slot_count() =>
@@ -1110,21 +1244,21 @@ impl Lowering<'_> {
         let mut node = 0usize;
         for step in &path.instances {
             let element = match &step.index {
-                Some(index) => {
-                    consteval::eval(
-                        index,
-                        ConstEnv {
-                            program: self.program,
-                            block: None,
-                            locals: None,
-                        },
-                    )?
-                    .scalar()? as usize
-                        - 1
-                }
+                Some(index) => (consteval::eval(
+                    index,
+                    ConstEnv {
+                        program: self.program,
+                        block: None,
+                        locals: None,
+                    },
+                )?
+                .scalar()? as usize)
+                    .checked_sub(1)?,
                 None => 0,
             };
-            node = *self.nodes[node]
+            node = *self
+                .nodes
+                .get(node)?
                 .children
                 .get(step.instance.index())?
                 .get(element)?;

@@ -6,7 +6,11 @@
 //! instance arrays, allocates slots (states first, then their derivatives, then the rest)
 //! and orders the equations once. It must not know about closures or integrators.
 
+pub mod dispersion;
 pub mod flat;
 mod lower;
 
-pub use lower::{Elaborated, LogColumn, RunPlan, elaborate};
+pub use dispersion::{DispersionPlan, dispersion};
+pub use lower::{
+    Elaborated, LogColumn, Overrides, RunPlan, elaborate, elaborate_with, param_key, param_units,
+};

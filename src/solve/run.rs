@@ -2,6 +2,8 @@
 //! Major steps end exactly on log instants and on the stop time; a `stop when` crossing is
 //! located on the integrator's dense output.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::elab::RunPlan;
 use crate::eval::{self, Evaluator};
 
@@ -16,7 +18,21 @@ pub enum RunEnd {
     Event(f64),
     /// A run-time fault (time, block path, signal in the message); rows so far are kept.
     Fault(eval::Fault),
+    /// Stopped from outside (Ctrl-C) after the step that ended at this time.
+    Cancelled(f64),
 }
+
+/// Outside control of a run.
+#[derive(Clone, Copy, Default)]
+pub struct Control<'a> {
+    /// When set (e.g. by Ctrl-C), the run stops after the current step, keeping its rows.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called with the simulated time every [`PROGRESS_EVERY`] accepted steps.
+    pub progress: Option<&'a (dyn Fn(f64) + Sync)>,
+}
+
+/// Accepted steps between two calls of [`Control::progress`].
+pub const PROGRESS_EVERY: u64 = 1024;
 
 /// Figures of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -86,6 +102,17 @@ pub fn run(
     evaluator: &mut dyn Evaluator,
     plan: &RunPlan,
     row: &mut dyn FnMut(f64, &[f64]) -> std::io::Result<()>,
+) -> Result<RunReport, String> {
+    run_with(evaluator, plan, row, Control::default())
+}
+
+/// [`run`] under outside control (cancellation, progress). After a run that ends at its
+/// stop time or event, the evaluator's slots hold every signal at the final instant.
+pub fn run_with(
+    evaluator: &mut dyn Evaluator,
+    plan: &RunPlan,
+    row: &mut dyn FnMut(f64, &[f64]) -> std::io::Result<()>,
+    control: Control,
 ) -> Result<RunReport, String> {
     let method = method(plan)?;
     let n = evaluator.state_count();
@@ -190,6 +217,22 @@ pub fn run(
             report.rows += 1;
             last_logged = t;
             log_index += 1;
+        }
+        if report.steps.is_multiple_of(PROGRESS_EVERY)
+            && let Some(progress) = control.progress
+        {
+            progress(t);
+        }
+        if control
+            .cancel
+            .is_some_and(|cancel| cancel.load(Ordering::Relaxed))
+        {
+            if last_logged < t {
+                row(t, evaluator.slots()).map_err(io)?;
+                report.rows += 1;
+            }
+            report.end = RunEnd::Cancelled(t);
+            return Ok(report);
         }
     }
     if last_logged < t {
