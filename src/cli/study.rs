@@ -4,7 +4,7 @@
 //! diagnostic), install the Ctrl-C flag, and show progress on a terminal.
 
 use std::io::{IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -126,8 +126,9 @@ pub(super) fn prepare(
 /// The checker's view of `--set path=value …`: a one-run dispersion over the sim whose
 /// perturbations are one-value lists, in a file that imports the model.
 fn set_source(file: &Path, sim: &str, sets: &[String]) -> Result<String, ExitCode> {
-    let absolute = std::path::absolute(file).unwrap_or_else(|_| PathBuf::from(file));
-    let path = absolute.display().to_string();
+    // An in-memory root imports relative to the working directory, as the path was given:
+    // messages then name the model file as the user wrote it.
+    let path = file.display().to_string();
     if path.contains('"') || path.contains('\n') {
         eprintln!("error: --set cannot be used with a model path containing quotes or newlines");
         return Err(ExitCode::from(2));
@@ -153,6 +154,7 @@ fn set_source(file: &Path, sim: &str, sets: &[String]) -> Result<String, ExitCod
         };
         // A one-value list: the checker compares the value's unit and shape with the param's
         // (a vector value is its own list; `prepare` rejects more than one value).
+        text.push_str(&format!("    // --set {set}\n"));
         if value.starts_with('[') {
             text.push_str(&format!("    vary {target} ~ list({value})\n"));
         } else {
