@@ -239,7 +239,7 @@ fn set_errors_are_the_checkers() {
 fn ctrl_c_stops_a_run_and_keeps_its_rows_marked_partial() {
     let dir = temp_dir("interrupt");
     let out = dir.join("endless.csv");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_blk"))
+    let child = Command::new(env!("CARGO_BIN_EXE_blk"))
         .args(["run", "tests/models/endless.blk", "-o"])
         .arg(&out)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
