@@ -257,7 +257,7 @@ fn one_run(analysis: &Analysis, plan: &DispersionPlan, sets: &Overrides, run: u6
             outcome: None,
         };
     }
-    let elaborated = match crate::elab::elaborate_with(
+    let mut elaborated = match crate::elab::elaborate_with(
         &analysis.program,
         &analysis.checked,
         plan.sim,
@@ -273,6 +273,8 @@ fn one_run(analysis: &Analysis, plan: &DispersionPlan, sets: &Overrides, run: u6
             return failed(reason);
         }
     };
+    // The run's noise draws from its own stream.
+    elaborated.plan.stream = run;
     let mut compiled = match crate::eval::compile(&elaborated.model) {
         Ok(compiled) => compiled,
         Err(error) => return failed(error.to_string()),

@@ -129,3 +129,40 @@ pub struct FlatModel {
     /// Every named signal (for logging and messages).
     pub signals: Vec<FlatSignal>,
 }
+
+/// A held value and when and how it changes (DESIGN §4): at `start + k * period` for
+/// k = 0, 1, … (`period` 0: after every accepted major step), after the step that ends
+/// there is accepted. Minor (integrator stage) evaluations never change it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DiscreteUpdate {
+    /// The held slots.
+    pub target: SlotRange,
+    /// What the new value is.
+    pub kind: DiscreteKind,
+    /// Sample period, s (0: every major step).
+    pub period: f64,
+    /// The native instance it implements.
+    pub origin: Origin,
+}
+
+/// How a held value is renewed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DiscreteKind {
+    /// Take the value of these slots (all updates of one instant read the values from
+    /// before any of them).
+    Sample(SlotRange),
+    /// A uniform draw on [low, high) per slot.
+    Uniform {
+        /// Lower bounds.
+        low: Vec<f64>,
+        /// Upper bounds.
+        high: Vec<f64>,
+    },
+    /// A Gaussian draw per slot.
+    Gaussian {
+        /// Means.
+        mean: Vec<f64>,
+        /// Standard deviations.
+        sd: Vec<f64>,
+    },
+}

@@ -52,6 +52,12 @@ pub struct RunPlan {
     pub unit_quaternions: Vec<usize>,
     /// Values recorded at the end of a run (a dispersion's `record`), one per column.
     pub records: Vec<LogColumn>,
+    /// Held values (zero-order holds, sampled noise): slots no equation writes, renewed
+    /// by these updates between major steps, in this order.
+    pub discrete: Vec<DiscreteUpdate>,
+    /// The run's index in its dispersion (0 for a single run): the random stream of its
+    /// noise.
+    pub stream: u64,
 }
 
 /// Param values that replace arguments and defaults for one run, keyed by the param's
@@ -338,6 +344,8 @@ pub fn elaborate_with(
             .map(|state| state.slots.start as usize)
             .collect(),
         records: recorded,
+        discrete: lowering.discrete_updates(),
+        stream: 0,
     };
     Ok(Elaborated { model, plan })
 }
@@ -474,18 +482,22 @@ impl Lowering<'_> {
             ));
             return id;
         }
-        if block.native {
+        if block.native && super::native::primitive(block).is_err() {
+            let message = match super::native::primitive(block) {
+                Err(message) => message,
+                Ok(_) => String::new(),
+            };
             self.diagnostics.push(
                 Diagnostic::new(
                     Code::NativeBody,
-                    format!(
-                        "native block `{}` has no implementation in this version",
-                        block.name.name
-                    ),
+                    format!("native block `{}` {message}", block.name.name),
                     block.name.span,
                     "no primitive behind it",
                 )
-                .with_help("native primitives arrive with the back end's primitive library"),
+                .with_help(format!(
+                    "the primitives: {}",
+                    super::native::PRIMITIVES.join(", ")
+                )),
             );
         }
         // Params: arguments, else defaults, in declaration order (repeated so that a default
@@ -916,6 +928,59 @@ impl Lowering<'_> {
             initial_order,
             signals,
         }
+    }
+
+    /// The held values of the native primitives, in instance order.
+    fn discrete_updates(&self) -> Vec<DiscreteUpdate> {
+        let mut updates = Vec::new();
+        for node in &self.nodes {
+            let block = self.program.block(node.block);
+            if !block.native {
+                continue;
+            }
+            let Ok(primitive) = super::native::primitive(block) else {
+                continue;
+            };
+            let local = |name: &str| {
+                block
+                    .locals
+                    .iter()
+                    .position(|local| local.name.name == name)
+            };
+            let param = |name: &str| -> Vec<f64> {
+                match local(name).and_then(|index| node.params.get(index)?.as_ref()) {
+                    Some(FlatExpr::Const(values, _)) => values.clone(),
+                    _ => Vec::new(),
+                }
+            };
+            let slots = |name: &str| local(name).and_then(|index| *node.slots.get(index)?);
+            let Some(target) = slots("y") else { continue };
+            let kind = match primitive {
+                super::native::Primitive::ZeroOrderHold => match slots("u") {
+                    Some(input) => DiscreteKind::Sample(input),
+                    None => continue,
+                },
+                super::native::Primitive::UniformNoise => DiscreteKind::Uniform {
+                    low: param("low"),
+                    high: param("high"),
+                },
+                super::native::Primitive::GaussianNoise => DiscreteKind::Gaussian {
+                    mean: param("mean"),
+                    sd: param("sd"),
+                },
+            };
+            updates.push(DiscreteUpdate {
+                target,
+                kind,
+                period: param("period").first().copied().unwrap_or(0.0),
+                origin: Origin {
+                    instance: node.path.clone(),
+                    what: format!("{} y", block.name.name),
+                    span: block.name.span,
+                },
+            });
+        }
+        updates
     }
 
     fn index_value(&self, index: &Expr, node: usize) -> Option<usize> {

@@ -9,6 +9,7 @@
 pub mod dispersion;
 pub mod flat;
 mod lower;
+pub mod native;
 
 pub use dispersion::{DispersionPlan, dispersion};
 pub use lower::{

@@ -100,6 +100,9 @@ pub trait Evaluator {
     fn evaluate_all(&mut self, t: f64, x: &[f64]) -> Result<(), Fault>;
     /// The model's slots (`FlatModel::slot_count` of them; working space is not shown).
     fn slots(&self) -> &[f64];
+    /// Write a held value (a slot no equation writes, see `FlatModel::discrete`); it keeps
+    /// that value in every later evaluation until written again. Out-of-range is ignored.
+    fn hold(&mut self, slot: usize, value: f64);
     /// Number of states.
     fn state_count(&self) -> usize;
 }

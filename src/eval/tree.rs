@@ -198,6 +198,14 @@ impl Evaluator for TreeModel {
         &self.slots
     }
 
+    fn hold(&mut self, slot: usize, value: f64) {
+        if slot < self.model.slot_count
+            && let Some(cell) = self.slots.get_mut(slot)
+        {
+            *cell = value;
+        }
+    }
+
     fn state_count(&self) -> usize {
         self.model.state_count
     }

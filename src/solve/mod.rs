@@ -18,6 +18,7 @@
 //! between steps.
 
 mod adaptive;
+mod discrete;
 mod dopri;
 pub mod events;
 mod fixed;

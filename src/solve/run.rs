@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::elab::RunPlan;
 use crate::eval::{self, Evaluator};
 
+use super::discrete::Held;
 use super::{Fault, Integrator, Method, OdeSystem, locate_crossing};
 
 /// How a run ended.
@@ -133,6 +134,13 @@ pub fn run_with(
         report.end = RunEnd::Fault(fault);
         return Ok(report);
     }
+    let mut held = Held::new(plan);
+    if held.apply(t, evaluator)
+        && let Err(fault) = evaluator.evaluate_all(t, &x)
+    {
+        report.end = RunEnd::Fault(fault);
+        return Ok(report);
+    }
     row(t, evaluator.slots()).map_err(io)?;
     report.rows += 1;
     let mut log_index: u64 = 1;
@@ -143,7 +151,9 @@ pub fn run_with(
         let next_log = every
             .map(|every| plan.start + log_index as f64 * every)
             .unwrap_or(plan.stop);
-        let limit = next_log.min(plan.stop);
+        let limit = next_log
+            .min(plan.stop)
+            .min(held.next_time().unwrap_or(f64::INFINITY));
         let t_before = t;
         let mut system = System {
             evaluator: &mut *evaluator,
@@ -210,6 +220,18 @@ pub fn run_with(
                 return Ok(report);
             }
             crossing_value = Some(after);
+        }
+        if held.apply(t, evaluator) {
+            // A held value changed: the signals that read it, and the integrator's memory
+            // of the derivative, are out of date.
+            if let Err(fault) = evaluator.evaluate_all(t, &x) {
+                report.end = RunEnd::Fault(fault);
+                return Ok(report);
+            }
+            integrator.reset();
+            if let Some((slot, _)) = plan.stop_when {
+                crossing_value = evaluator.slots().get(slot).copied();
+            }
         }
         let on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
         if on_log {

@@ -3,6 +3,7 @@ mod cli;
 mod corpus;
 mod docs;
 mod fixtures;
+mod held;
 mod mc;
 mod robustness;
 mod run;

@@ -1,0 +1,113 @@
+//! Held values between major steps (DESIGN §4): zero-order holds and sampled noise.
+//!
+//! In: the plan's [`DiscreteUpdate`]s. The runner asks for the next sample instant (it
+//! ends a major step there) and, after each accepted step, applies the updates due then:
+//! all new values are computed from the signals before any is written, then written into
+//! the evaluator's held slots. Minor (integrator stage) evaluations never see a change.
+//! Noise draws come from one `ChaCha8Rng` per update, seeded from the sim's seed and the
+//! instance path and set to the run's stream: the same seed, run index and model give the
+//! same numbers on any machine and thread count.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution as _, StandardNormal};
+
+use crate::elab::RunPlan;
+use crate::elab::flat::{DiscreteKind, DiscreteUpdate};
+use crate::eval::Evaluator;
+
+/// The held values of a run and when they change next.
+pub(super) struct Held<'p> {
+    updates: &'p [DiscreteUpdate],
+    start: f64,
+    /// Per update, the index k of its next sample instant start + k·period.
+    next: Vec<u64>,
+    rngs: Vec<ChaCha8Rng>,
+    /// New values of the due updates (slot, value), written after all are computed.
+    pending: Vec<(usize, f64)>,
+}
+
+/// FNV-1a of the instance path: a stable key for an instance's random stream.
+fn path_key(path: &str) -> u64 {
+    path.bytes().fold(0xcbf2_9ce4_8422_2325, |hash, byte| {
+        (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+impl<'p> Held<'p> {
+    pub(super) fn new(plan: &'p RunPlan) -> Held<'p> {
+        let rngs = plan
+            .discrete
+            .iter()
+            .map(|update| {
+                let mut rng =
+                    ChaCha8Rng::seed_from_u64(plan.seed ^ path_key(&update.origin.instance));
+                rng.set_stream(plan.stream);
+                rng
+            })
+            .collect();
+        Held {
+            updates: &plan.discrete,
+            start: plan.start,
+            next: vec![0; plan.discrete.len()],
+            rngs,
+            pending: Vec::new(),
+        }
+    }
+
+    /// The earliest sample instant still to come (periodic updates only).
+    pub(super) fn next_time(&self) -> Option<f64> {
+        self.updates
+            .iter()
+            .zip(&self.next)
+            .filter(|(update, _)| update.period > 0.0)
+            .map(|(update, k)| self.start + *k as f64 * update.period)
+            .min_by(f64::total_cmp)
+    }
+
+    /// Apply the updates due at `t` (the end of an accepted step, or the start); true when
+    /// any applied, so the caller re-evaluates the signals that read them.
+    pub(super) fn apply(&mut self, t: f64, evaluator: &mut dyn Evaluator) -> bool {
+        self.pending.clear();
+        let tolerance = 1e-9 * t.abs().max(1.0);
+        for (index, update) in self.updates.iter().enumerate() {
+            if update.period > 0.0 {
+                let due = self.start + self.next[index] as f64 * update.period;
+                if t < due - tolerance {
+                    continue;
+                }
+                // Count every instant reached (one, unless a step passed several).
+                while self.start + self.next[index] as f64 * update.period <= t + tolerance {
+                    self.next[index] += 1;
+                }
+            }
+            let target = update.target.range();
+            match &update.kind {
+                DiscreteKind::Sample(input) => {
+                    for (slot, from) in target.zip(input.range()) {
+                        let value = evaluator.slots().get(from).copied().unwrap_or(f64::NAN);
+                        self.pending.push((slot, value));
+                    }
+                }
+                DiscreteKind::Uniform { low, high } => {
+                    let rng = &mut self.rngs[index];
+                    for ((slot, low), high) in target.zip(low).zip(high) {
+                        let u: f64 = rng.random();
+                        self.pending.push((slot, low + (high - low) * u));
+                    }
+                }
+                DiscreteKind::Gaussian { mean, sd } => {
+                    let rng = &mut self.rngs[index];
+                    for ((slot, mean), sd) in target.zip(mean).zip(sd) {
+                        let z: f64 = StandardNormal.sample(rng);
+                        self.pending.push((slot, mean + sd * z));
+                    }
+                }
+            }
+        }
+        for &(slot, value) in &self.pending {
+            evaluator.hold(slot, value);
+        }
+        !self.pending.is_empty()
+    }
+}
