@@ -89,6 +89,10 @@ codes! {
         "A path in a `sim` or `dispersion` names signals from the model root: `model.child.port`, `model.sats[2].pos.x`. Each step must name an instance, a port, a let, a state or a param.";
     UnknownFunction = "R012", Error, "unknown function",
         "A call to a name that is neither a built-in function nor a block in scope.";
+    TableUnreadable = "R013", Error, "table file cannot be read",
+        "`table(\"file.csv\", \"column\")` reads a CSV file named relative to the model file: a header line naming the columns, then one row per line; lines starting with `#` are comments. The file must exist, be valid CSV and be no larger than the file size limit.";
+    TableColumn = "R014", Error, "bad table column",
+        "The column named in `table(\"file.csv\", \"column\")` must be one of the header's names, and every one of its cells a finite number (give the unit by multiplying: `table(\"atm.csv\", \"rho\") * 1 kg/m^3`).";
     TypeMismatch = "T001", Error, "type mismatch",
         "Two sides that must have the same type (scalar, vecN, matRxC, quat or bool) do not. Both types are shown.";
     ArgumentCount = "T002", Error, "wrong number of arguments",

@@ -1,5 +1,6 @@
 //! Loading: read the roots, follow `use`, parse every file once, find import cycles.
 
+use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
 use std::sync::Arc;
 
@@ -46,6 +47,45 @@ pub struct Loaded {
     pub imports: Vec<Vec<(usize, FileId)>>,
     /// Lexer, parser and loading diagnostics.
     pub diagnostics: Vec<Diagnostic>,
+    /// CSV tables named by `table("file.csv", "column")`, by (file naming them, path as
+    /// written): the table, or why it could not be read.
+    pub tables: HashMap<(FileId, String), Result<TableFile, String>>,
+}
+
+/// A CSV table: a header of column names, then rows of cells (`#` lines are comments).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TableFile {
+    /// Column names, trimmed.
+    pub columns: Vec<String>,
+    /// Data rows: (line number, cells trimmed).
+    pub rows: Vec<(u64, Vec<String>)>,
+}
+
+impl TableFile {
+    /// Parse CSV text.
+    pub fn parse(bytes: &[u8]) -> Result<TableFile, String> {
+        let mut reader = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .flexible(true)
+            .from_reader(bytes);
+        let columns: Vec<String> = reader
+            .headers()
+            .map_err(|error| format!("no header line: {error}"))?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        if columns.iter().all(String::is_empty) {
+            return Err("no header line naming the columns".to_string());
+        }
+        let mut rows = Vec::new();
+        for record in reader.records() {
+            let record = record.map_err(|error| format!("malformed CSV: {error}"))?;
+            let line = record.position().map_or(0, |position| position.line());
+            rows.push((line, record.iter().map(str::to_string).collect()));
+        }
+        Ok(TableFile { columns, rows })
+    }
 }
 
 /// A `use` item of a file: its item index, what it imports from, its span.
@@ -115,10 +155,54 @@ pub fn load(source_loader: &dyn SourceLoader, roots: &[RootSource]) -> Loaded {
             }
         }
     }
+    loader.load_tables();
     loader.loaded
 }
 
 impl Loader<'_> {
+    /// Read every CSV table the files name (`table("f.csv", …)`), relative to the file.
+    fn load_tables(&mut self) {
+        let mut wanted: Vec<(FileId, String)> = Vec::new();
+        for (index, file) in self.loaded.files.iter().enumerate() {
+            file.for_each_expr(&mut |expr| {
+                if let ast::ExprKind::Call { callee, args } = &expr.kind
+                    && callee.name == "table"
+                    && let Some(ast::ExprKind::Str(path)) = args.first().map(|arg| &arg.value.kind)
+                {
+                    wanted.push((FileId(index as u32), path.clone()));
+                }
+            });
+        }
+        for key in wanted {
+            if self.loaded.tables.contains_key(&key) {
+                continue;
+            }
+            let (file, path) = &key;
+            let base = match self.loaded.sources.get(*file).map(|source| &source.origin) {
+                Some(SourceOrigin::Path(from)) => from.parent().map(Path::to_path_buf),
+                Some(SourceOrigin::Memory) => Some(PathBuf::new()),
+                _ => None,
+            };
+            let table = match base {
+                None => Err("library modules cannot read tables".to_string()),
+                Some(base) => {
+                    let full = normalize(&base.join(path));
+                    match self.source_loader.read(&full) {
+                        Err(error) => Err(format!("cannot read `{}`: {error}", full.display())),
+                        Ok(bytes) if bytes.len() > MAX_FILE_BYTES => Err(format!(
+                            "`{}` is larger than {} MiB",
+                            full.display(),
+                            MAX_FILE_BYTES >> 20
+                        )),
+                        Ok(bytes) => TableFile::parse(&bytes)
+                            .map_err(|error| format!("`{}`: {error}", full.display())),
+                    }
+                }
+            };
+            self.loaded.tables.insert(key, table);
+        }
+    }
+
     fn find_path(&self, path: &Path) -> Option<FileId> {
         self.loaded
             .sources

@@ -1420,6 +1420,9 @@ impl<'l> Lowering<'l> {
         span: Span,
         context: Context,
     ) -> ExprKind {
+        if callee.name == "table" && self.lookup_item(context.file, "table").is_none() {
+            return self.table(args, span, context.file);
+        }
         if let Some(builtin) =
             Builtin::from_name(&callee.name).filter(|builtin| !builtin.is_value())
             && self.lookup_item(context.file, &callee.name).is_none()
@@ -1815,6 +1818,99 @@ impl<'l> Lowering<'l> {
         }
     }
 
+    /// `table("file.csv", "column")`: the column's numbers as a vector literal, read by the
+    /// loader (R013 when the file cannot be read, R014 for a bad column).
+    fn table(&mut self, args: &[ast::Arg], span: Span, file: FileId) -> ExprKind {
+        let text = |arg: Option<&ast::Arg>| match arg.map(|arg| &arg.value.kind) {
+            Some(ast::ExprKind::Str(text)) => Some(text.clone()),
+            _ => None,
+        };
+        let (Some(path), Some(column), 2) = (text(args.first()), text(args.get(1)), args.len())
+        else {
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::InvalidArgument,
+                    "`table` takes a file name and a column name",
+                    span,
+                    "not `table(\"file.csv\", \"column\")`",
+                )
+                .with_help("e.g. `table(\"density.csv\", \"rho\") * 1 kg/m^3`"),
+            );
+            return ExprKind::Error;
+        };
+        let path_span = args.first().map_or(span, |arg| arg.value.span);
+        let column_span = args.get(1).map_or(span, |arg| arg.value.span);
+        let table = match self.loaded.tables.get(&(file, path.clone())) {
+            Some(Ok(table)) => table,
+            Some(Err(message)) => {
+                self.diagnostics.push(Diagnostic::new(
+                    Code::TableUnreadable,
+                    message.clone(),
+                    path_span,
+                    "this table",
+                ));
+                return ExprKind::Error;
+            }
+            None => {
+                self.diagnostics.push(Diagnostic::new(
+                    Code::TableUnreadable,
+                    format!("`{path}` was not loaded"),
+                    path_span,
+                    "this table",
+                ));
+                return ExprKind::Error;
+            }
+        };
+        let Some(index) = table.columns.iter().position(|name| *name == column) else {
+            let mut diagnostic = Diagnostic::new(
+                Code::TableColumn,
+                format!("`{path}` has no column `{column}`"),
+                column_span,
+                "not a column",
+            );
+            diagnostic = match closest(&column, table.columns.iter().map(String::as_str)) {
+                Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
+                None => diagnostic.with_help(format!("its columns: {}", table.columns.join(", "))),
+            };
+            self.diagnostics.push(diagnostic);
+            return ExprKind::Error;
+        };
+        let mut elements = Vec::with_capacity(table.rows.len());
+        for (line, cells) in &table.rows {
+            let cell = cells.get(index).map_or("", String::as_str);
+            match cell.parse::<f64>() {
+                Ok(value) if value.is_finite() => elements.push(Expr {
+                    kind: ExprKind::Number {
+                        value,
+                        integer: false,
+                    },
+                    span,
+                }),
+                _ => {
+                    self.diagnostics.push(Diagnostic::new(
+                        Code::TableColumn,
+                        format!(
+                            "`{path}` line {line}: `{cell}` in column `{column}` is not a number"
+                        ),
+                        column_span,
+                        "this column",
+                    ));
+                    return ExprKind::Error;
+                }
+            }
+        }
+        if elements.is_empty() {
+            self.diagnostics.push(Diagnostic::new(
+                Code::TableColumn,
+                format!("`{path}` has no data rows"),
+                path_span,
+                "this table",
+            ));
+            return ExprKind::Error;
+        }
+        ExprKind::Vector(elements)
+    }
+
     /// `sim = name` of a dispersion: a sim in scope, else S004.
     fn sim_reference(&mut self, value: &ast::Expr, file: FileId) -> Expr {
         let span = value.span;
@@ -2004,46 +2100,10 @@ fn stmt_has_error_expr(stmt: &ast::Stmt) -> bool {
         ast::Stmt::Error(_) => return true,
     };
     while let Some(expr) = stack.pop() {
-        match &expr.kind {
-            ast::ExprKind::Error => return true,
-            ast::ExprKind::Field { base, .. } => stack.push(base),
-            ast::ExprKind::Index { base, indices } => {
-                stack.push(base);
-                stack.extend(indices);
-            }
-            ast::ExprKind::Call { args, .. } => stack.extend(args.iter().map(|arg| &arg.value)),
-            ast::ExprKind::Unary { operand, .. } | ast::ExprKind::Paren(operand) => {
-                stack.push(operand)
-            }
-            ast::ExprKind::Compare { lhs, rhs, .. } | ast::ExprKind::Range { lo: lhs, hi: rhs } => {
-                stack.push(lhs);
-                stack.push(rhs);
-            }
-            ast::ExprKind::Chain { first, rest } => {
-                stack.push(first);
-                stack.extend(rest.iter().map(|(_, _, operand)| operand));
-            }
-            ast::ExprKind::If {
-                cond,
-                then,
-                otherwise,
-            } => {
-                stack.push(cond);
-                stack.push(then);
-                stack.push(otherwise);
-            }
-            ast::ExprKind::Vector(elements) => stack.extend(elements),
-            ast::ExprKind::Matrix(rows) => stack.extend(rows.iter().flatten()),
-            ast::ExprKind::WithUnit { value, .. } => stack.push(value),
-            ast::ExprKind::Comprehension { body, iter, .. } => {
-                stack.push(body);
-                stack.push(iter);
-            }
-            ast::ExprKind::Number { .. }
-            | ast::ExprKind::Bool(_)
-            | ast::ExprKind::Str(_)
-            | ast::ExprKind::Name(_) => {}
+        if matches!(expr.kind, ast::ExprKind::Error) {
+            return true;
         }
+        expr.for_each_child(&mut |child| stack.push(child));
     }
     false
 }

@@ -37,6 +37,81 @@ pub struct File {
     pub span: Span,
 }
 
+impl File {
+    /// Visit every expression of the file (constants, block statements, studies), children
+    /// after parents, without recursion (nesting depth is bounded by the lexer anyway).
+    pub fn for_each_expr(&self, f: &mut dyn FnMut(&Expr)) {
+        let mut stack: Vec<&Expr> = Vec::new();
+        for item in &self.items {
+            match item {
+                Item::Const(constant) => stack.push(&constant.value),
+                Item::Block(block) => {
+                    for stmt in &block.body {
+                        match stmt {
+                            Stmt::Decl(decl) => stack.extend(decl.value.iter()),
+                            Stmt::Der { value, .. } => stack.push(value),
+                            Stmt::Assign { target, value, .. } => {
+                                stack.push(target);
+                                stack.push(value);
+                            }
+                            Stmt::Error(_) => {}
+                        }
+                    }
+                }
+                Item::Use(_) | Item::Study(_) | Item::Error(_) => {}
+            }
+            while let Some(expr) = stack.pop() {
+                f(expr);
+                expr.for_each_child(&mut |child| stack.push(child));
+            }
+        }
+    }
+}
+
+impl Expr {
+    /// Visit the direct sub-expressions.
+    pub fn for_each_child<'a>(&'a self, f: &mut dyn FnMut(&'a Expr)) {
+        match &self.kind {
+            ExprKind::Field { base, .. } => f(base),
+            ExprKind::Index { base, indices } => {
+                f(base);
+                indices.iter().for_each(f);
+            }
+            ExprKind::Call { args, .. } => args.iter().for_each(|arg| f(&arg.value)),
+            ExprKind::Unary { operand, .. } | ExprKind::Paren(operand) => f(operand),
+            ExprKind::Compare { lhs, rhs, .. } | ExprKind::Range { lo: lhs, hi: rhs } => {
+                f(lhs);
+                f(rhs);
+            }
+            ExprKind::Chain { first, rest } => {
+                f(first);
+                rest.iter().for_each(|(_, _, operand)| f(operand));
+            }
+            ExprKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                f(cond);
+                f(then);
+                f(otherwise);
+            }
+            ExprKind::Vector(elements) => elements.iter().for_each(f),
+            ExprKind::Matrix(rows) => rows.iter().flatten().for_each(f),
+            ExprKind::WithUnit { value, .. } => f(value),
+            ExprKind::Comprehension { body, iter, .. } => {
+                f(body);
+                f(iter);
+            }
+            ExprKind::Number { .. }
+            | ExprKind::Bool(_)
+            | ExprKind::Str(_)
+            | ExprKind::Name(_)
+            | ExprKind::Error => {}
+        }
+    }
+}
+
 /// A top-level item.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Item {

@@ -7,3 +7,4 @@ mod held;
 mod mc;
 mod robustness;
 mod run;
+mod table;
