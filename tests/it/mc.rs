@@ -266,3 +266,26 @@ fn ctrl_c_stops_a_run_and_keeps_its_rows_marked_partial() {
     assert!(rows >= 2, "{rows} rows kept");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn cli_reports_of_run_and_mc() {
+    let (code, _, stderr) = blk(&["run", "examples/drop.blk", "-o", "target/snapshot-drop.csv"]);
+    assert_eq!(code, 0, "{stderr}");
+    insta::assert_snapshot!("run_report", stderr);
+    let (code, stdout, stderr) = blk(&[
+        "mc",
+        "examples/drop.blk",
+        "--runs",
+        "20",
+        "-o",
+        "target/snapshot-drops.csv",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    insta::assert_snapshot!("mc_report", stdout);
+    let (code, _, stderr) = blk(&["run", "tests/models/unknown_native.blk", "-o", "/dev/null"]);
+    assert_eq!(code, 1, "{stderr}");
+    insta::assert_snapshot!("run_unknown_native", stderr);
+    let (code, _, stderr) = blk(&["mc", "examples/drop.blk", "--dispersion", "drop"]);
+    assert_eq!(code, 2, "{stderr}");
+    insta::assert_snapshot!("mc_unknown_dispersion", stderr);
+}
