@@ -31,8 +31,25 @@ pub fn signatures(program: &Program, diagnostics: &mut Vec<Diagnostic>) -> Vec<S
                 .locals
                 .iter()
                 .map(|local| {
-                    let ty = local.ty.as_ref()?;
-                    read_type(ty, &block.unit_params, diagnostics)
+                    let written = local.ty.as_ref()?;
+                    let ty = read_type(written, &block.unit_params, diagnostics)?;
+                    // `vec<U>` (any length, set by the argument) describes the coefficient
+                    // lists of native primitives; a block with equations needs sizes.
+                    if ty.shape == Shape::Vector(0)
+                        && !(block.native && local.kind == LocalKind::Param)
+                    {
+                        diagnostics.push(
+                            Diagnostic::new(
+                                Code::UnknownType,
+                                "`vec<…>` without a size is only for params of native blocks",
+                                written.span(),
+                                "needs a size",
+                            )
+                            .with_help("write the size: `vec3<m>`"),
+                        );
+                        return None;
+                    }
+                    Some(ty)
                 })
                 .collect(),
         })
@@ -629,7 +646,10 @@ impl<'c> BlockChecker<'c> {
         declared: Option<Span>,
         what: &str,
     ) -> bool {
-        if found.shape != expected.shape {
+        // An unsized `vec<U>` param (native blocks) takes a vector of any length.
+        let any_length =
+            expected.shape == Shape::Vector(0) && matches!(found.shape, Shape::Vector(_));
+        if found.shape != expected.shape && !any_length {
             self.shape_mismatch(found, span, expected, declared, what);
             return false;
         }

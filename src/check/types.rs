@@ -384,6 +384,10 @@ fn shape_of_name(name: &str) -> Option<Result<Shape, u64>> {
             Ok(shape)
         }
     };
+    if name == "vec" {
+        // Any length: only native blocks' params may say so (checked with the signature).
+        return Some(Ok(Shape::Vector(0)));
+    }
     if let Some(rest) = name.strip_prefix("vec") {
         let n = parse(rest)?;
         return Some(checked(n, Shape::Vector(n.min(u32::MAX as u64) as u32)));

@@ -143,6 +143,8 @@ struct Node {
     children: Vec<Vec<usize>>,
     /// The node that instantiates this one and the instance/element there.
     parent: Option<usize>,
+    /// A transfer-function primitive: its form and its state slots.
+    filter: Option<(super::native::Canonical, SlotRange)>,
 }
 
 struct Lowering<'p> {
@@ -472,6 +474,7 @@ impl Lowering<'_> {
             slots: vec![None; block.locals.len()],
             children: Vec::new(),
             parent,
+            filter: None,
         });
         if self.nodes.len() > MAX_NODES || depth > crate::check::MAX_DEPTH {
             self.diagnostics.push(Diagnostic::new(
@@ -623,6 +626,20 @@ impl Lowering<'_> {
         for (node, index) in &states {
             place(self, *node, *index, slot_count);
         }
+        // Then the states of transfer functions, their number set by their params.
+        for node in 0..self.nodes.len() {
+            if let Some(canonical) = self.transfer_function(node) {
+                let n = canonical.order() as u32;
+                let slots = SlotRange {
+                    start: *slot_count,
+                    shape: Shape::Vector(n),
+                };
+                if n > 0 {
+                    *slot_count += n;
+                }
+                self.nodes[node].filter = Some((canonical, slots));
+            }
+        }
         // Derivatives follow the states in the same order.
         *slot_count *= 2;
         for node in 0..self.nodes.len() {
@@ -701,7 +718,13 @@ impl Lowering<'_> {
             .filter_map(|(node, index)| {
                 self.nodes[node].slots[index].map(|slots| slots.len() as u32)
             })
-            .sum();
+            .sum::<u32>()
+            + self
+                .nodes
+                .iter()
+                .filter_map(|node| node.filter.as_ref())
+                .map(|(canonical, _)| canonical.order() as u32)
+                .sum::<u32>();
         let mut driven: std::collections::HashSet<(usize, LocalId)> =
             std::collections::HashSet::new();
         for node in 0..self.nodes.len() {
@@ -910,6 +933,7 @@ impl Lowering<'_> {
                 }
             }
         }
+        self.filter_equations(state_total, &mut equations, &mut initial, &mut states);
         let state_slots = slot_count_of(&states);
         let equations = order(equations, state_slots * 2);
         let (equations, initial, initial_order) = initial_order(equations, initial, state_slots);
@@ -930,6 +954,141 @@ impl Lowering<'_> {
         }
     }
 
+    /// The canonical form of a transfer-function primitive node (a diagnostic when its
+    /// coefficients do not describe one).
+    fn transfer_function(&mut self, node: usize) -> Option<super::native::Canonical> {
+        use super::native::{Canonical, Primitive, primitive};
+        let block = self.program.block(self.nodes[node].block);
+        let strict = match primitive(block) {
+            Ok(Primitive::TransferFunction) if block.native => true,
+            Ok(Primitive::ProperTransferFunction) if block.native => false,
+            _ => return None,
+        };
+        let coefficients = |name: &str| -> Vec<f64> {
+            let index = block
+                .locals
+                .iter()
+                .position(|local| local.name.name == name);
+            match index.and_then(|index| self.nodes[node].params.get(index)?.as_ref()) {
+                Some(FlatExpr::Const(values, _)) => values.clone(),
+                _ => Vec::new(),
+            }
+        };
+        match Canonical::new(&coefficients("num"), &coefficients("den"), strict) {
+            Ok(canonical) => Some(canonical),
+            Err(message) => {
+                let diagnostic = Diagnostic::new(
+                    Code::InvalidArgument,
+                    format!("`{}` ({}) {message}", self.nodes[node].path, block.name.name),
+                    block.name.span,
+                    "this primitive",
+                )
+                .with_help("num and den list coefficients in descending powers of s: 1/(0.5 s + 1) is num = [1], den = [0.5, 1]");
+                self.diagnostics.push(diagnostic);
+                None
+            }
+        }
+    }
+
+    /// The equations of the transfer functions (controllable canonical form), their
+    /// states (zero at the start) and those states' signals.
+    fn filter_equations(
+        &self,
+        state_total: u32,
+        equations: &mut Vec<FlatEquation>,
+        initial: &mut Vec<FlatEquation>,
+        states: &mut Vec<FlatSignal>,
+    ) {
+        for node in &self.nodes {
+            let Some((canonical, slots)) = &node.filter else {
+                continue;
+            };
+            let block = self.program.block(node.block);
+            let port = |name: &str| {
+                let index = block
+                    .locals
+                    .iter()
+                    .position(|local| local.name.name == name)?;
+                *node.slots.get(index)?
+            };
+            let (Some(u), Some(y)) = (port("u"), port("y")) else {
+                continue;
+            };
+            let origin = |what: &str| Origin {
+                instance: node.path.clone(),
+                what: what.to_string(),
+                span: block.name.span,
+            };
+            let n = canonical.order();
+            let scalar = |start: u32| {
+                FlatExpr::Slots(SlotRange {
+                    start,
+                    shape: Shape::Scalar,
+                })
+            };
+            let constant = |value: f64| FlatExpr::Const(vec![value], Shape::Scalar);
+            let sum = |terms: Vec<FlatExpr>| {
+                terms
+                    .into_iter()
+                    .reduce(|a, b| FlatExpr::Binary(BinOp::Add, Box::new(a), Box::new(b)))
+                    .unwrap_or_else(|| constant(0.0))
+            };
+            let times = |k: f64, x: FlatExpr| {
+                FlatExpr::Binary(BinOp::Mul, Box::new(constant(k)), Box::new(x))
+            };
+            let b0 = canonical.b[0];
+            // y = Σ (b_{n+1-k} - a_{n+1-k} b_0) x_k + b_0 u
+            let mut output: Vec<FlatExpr> = (0..n)
+                .map(|k| {
+                    let coefficient = canonical.b[n - k] - canonical.a[n - 1 - k] * b0;
+                    times(coefficient, scalar(slots.start + k as u32))
+                })
+                .collect();
+            if b0 != 0.0 {
+                output.push(times(b0, FlatExpr::Slots(u)));
+            }
+            equations.push(FlatEquation {
+                target: y,
+                expr: sum(output),
+                origin: origin("y"),
+            });
+            if n == 0 {
+                continue;
+            }
+            states.push(FlatSignal {
+                path: format!("{}.x", node.path),
+                slots: *slots,
+                unit: String::new(),
+                span: block.name.span,
+            });
+            initial.push(FlatEquation {
+                target: *slots,
+                expr: FlatExpr::Const(vec![0.0; n], Shape::Vector(n as u32)),
+                origin: origin("initial x"),
+            });
+            for k in 0..n {
+                let target = SlotRange {
+                    start: slots.start + state_total + k as u32,
+                    shape: Shape::Scalar,
+                };
+                // der x_k = x_{k+1}; der x_n = u - Σ a_{n+1-k} x_k
+                let expr = if k + 1 < n {
+                    scalar(slots.start + k as u32 + 1)
+                } else {
+                    let feedback = sum((0..n)
+                        .map(|j| times(canonical.a[n - 1 - j], scalar(slots.start + j as u32)))
+                        .collect());
+                    FlatExpr::Binary(BinOp::Sub, Box::new(FlatExpr::Slots(u)), Box::new(feedback))
+                };
+                equations.push(FlatEquation {
+                    target,
+                    expr,
+                    origin: origin(&format!("der x[{}]", k + 1)),
+                });
+            }
+        }
+    }
+
     /// The held values of the native primitives, in instance order.
     fn discrete_updates(&self) -> Vec<DiscreteUpdate> {
         let mut updates = Vec::new();
@@ -941,6 +1100,7 @@ impl Lowering<'_> {
             let Ok(primitive) = super::native::primitive(block) else {
                 continue;
             };
+
             let local = |name: &str| {
                 block
                     .locals
@@ -968,6 +1128,9 @@ impl Lowering<'_> {
                     mean: param("mean"),
                     sd: param("sd"),
                 },
+                // Continuous: elaborated into states and equations instead.
+                super::native::Primitive::TransferFunction
+                | super::native::Primitive::ProperTransferFunction => continue,
             };
             updates.push(DiscreteUpdate {
                 target,

@@ -13,10 +13,71 @@ pub enum Primitive {
     UniformNoise,
     /// `y` is a fresh Gaussian draw (mean, sd) at every sample instant.
     GaussianNoise,
+    /// `y` is `u` through num(s)/den(s), strictly proper (no direct feedthrough).
+    TransferFunction,
+    /// `y` is `u` through num(s)/den(s), proper (direct feedthrough when the degrees are
+    /// equal).
+    ProperTransferFunction,
 }
 
 /// Names of the primitives, for messages.
-pub const PRIMITIVES: &[&str] = &["ZeroOrderHold", "UniformNoise", "GaussianNoise"];
+pub const PRIMITIVES: &[&str] = &[
+    "ZeroOrderHold",
+    "UniformNoise",
+    "GaussianNoise",
+    "TransferFunction",
+    "ProperTransferFunction",
+];
+
+/// A transfer function num(s)/den(s) in controllable canonical form, normalized so that
+/// den is monic: den = s^n + a[0] s^(n-1) + … + a[n-1], num = b[0] s^n + … + b[n].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Canonical {
+    /// a_1 … a_n.
+    pub a: Vec<f64>,
+    /// b_0 … b_n (b_0 = 0 when strictly proper).
+    pub b: Vec<f64>,
+}
+
+impl Canonical {
+    /// The coefficients, in descending powers of s as Simulink and MATLAB write them;
+    /// `strict` asks for a strictly proper function.
+    pub fn new(num: &[f64], den: &[f64], strict: bool) -> Result<Canonical, String> {
+        if num.iter().chain(den).any(|c| !c.is_finite()) {
+            return Err("has a coefficient that is not finite".to_string());
+        }
+        let Some(&lead) = den.first().filter(|lead| **lead != 0.0) else {
+            return Err(
+                "needs a denominator whose first (highest-power) coefficient is not 0".to_string(),
+            );
+        };
+        let n = den.len() - 1;
+        if num.len() > den.len() || (strict && num.len() == den.len()) {
+            return Err(if strict {
+                format!(
+                    "must be strictly proper: num has {} coefficients, den {} (use ProperTransferFunction for direct feedthrough)",
+                    num.len(),
+                    den.len()
+                )
+            } else {
+                format!(
+                    "must be proper: num has {} coefficients, more than den's {}",
+                    num.len(),
+                    den.len()
+                )
+            });
+        }
+        let mut b = vec![0.0; n + 1 - num.len()];
+        b.extend(num.iter().map(|c| c / lead));
+        let a = den[1..].iter().map(|c| c / lead).collect();
+        Ok(Canonical { a, b })
+    }
+
+    /// Number of states.
+    pub fn order(&self) -> usize {
+        self.a.len()
+    }
+}
 
 /// The primitive a native block declares, or why it has none: its name is unknown, or its
 /// params and ports are not the primitive's.
@@ -26,6 +87,8 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
         "ZeroOrderHold" => (Primitive::ZeroOrderHold, &["period"], &["u"]),
         "UniformNoise" => (Primitive::UniformNoise, &["low", "high", "period"], &[]),
         "GaussianNoise" => (Primitive::GaussianNoise, &["mean", "sd", "period"], &[]),
+        "TransferFunction" => (Primitive::TransferFunction, &["num", "den"], &["u"]),
+        "ProperTransferFunction" => (Primitive::ProperTransferFunction, &["num", "den"], &["u"]),
         _ => return Err("has no implementation".to_string()),
     };
     let names = |kind: LocalKind| -> Vec<&str> {
