@@ -646,9 +646,10 @@ impl<'c> BlockChecker<'c> {
         declared: Option<Span>,
         what: &str,
     ) -> bool {
-        // An unsized `vec<U>` param (native blocks) takes a vector of any length.
-        let any_length =
-            expected.shape == Shape::Vector(0) && matches!(found.shape, Shape::Vector(_));
+        // An unsized `vec<U>` param (native blocks) takes a vector of any length, or a
+        // matrix as its elements row after row.
+        let any_length = expected.shape == Shape::Vector(0)
+            && matches!(found.shape, Shape::Vector(_) | Shape::Matrix(..));
         if found.shape != expected.shape && !any_length {
             self.shape_mismatch(found, span, expected, declared, what);
             return false;

@@ -144,7 +144,7 @@ struct Node {
     /// The node that instantiates this one and the instance/element there.
     parent: Option<usize>,
     /// A transfer-function primitive: its form and its state slots.
-    filter: Option<(super::native::Canonical, SlotRange)>,
+    filter: Option<(super::native::LinearFilter, SlotRange)>,
 }
 
 struct Lowering<'p> {
@@ -628,7 +628,7 @@ impl Lowering<'_> {
         }
         // Then the states of transfer functions, their number set by their params.
         for node in 0..self.nodes.len() {
-            if let Some(canonical) = self.transfer_function(node) {
+            if let Some(canonical) = self.linear_filter(node) {
                 let n = canonical.order() as u32;
                 let slots = SlotRange {
                     start: *slot_count,
@@ -954,14 +954,13 @@ impl Lowering<'_> {
         }
     }
 
-    /// The canonical form of a transfer-function primitive node (a diagnostic when its
-    /// coefficients do not describe one).
-    fn transfer_function(&mut self, node: usize) -> Option<super::native::Canonical> {
-        use super::native::{Canonical, Primitive, primitive};
+    /// The linear filter of a transfer-function or state-space primitive node (a
+    /// diagnostic when its coefficients do not describe one).
+    fn linear_filter(&mut self, node: usize) -> Option<super::native::LinearFilter> {
+        use super::native::{LinearFilter, Primitive, primitive};
         let block = self.program.block(self.nodes[node].block);
-        let strict = match primitive(block) {
-            Ok(Primitive::TransferFunction) if block.native => true,
-            Ok(Primitive::ProperTransferFunction) if block.native => false,
+        let kind = match primitive(block) {
+            Ok(kind) if block.native => kind,
             _ => return None,
         };
         let coefficients = |name: &str| -> Vec<f64> {
@@ -969,29 +968,52 @@ impl Lowering<'_> {
                 .locals
                 .iter()
                 .position(|local| local.name.name == name);
-            match index.and_then(|index| self.nodes[node].params.get(index)?.as_ref()) {
-                Some(FlatExpr::Const(values, _)) => values.clone(),
-                _ => Vec::new(),
-            }
+            index
+                .and_then(|index| self.nodes[node].params.get(index)?.as_ref())
+                .and_then(constant_values)
+                .unwrap_or_default()
         };
-        match Canonical::new(&coefficients("num"), &coefficients("den"), strict) {
-            Ok(canonical) => Some(canonical),
+        let (filter, help) = match kind {
+            Primitive::TransferFunction | Primitive::ProperTransferFunction => (
+                LinearFilter::from_transfer_function(
+                    &coefficients("num"),
+                    &coefficients("den"),
+                    kind == Primitive::TransferFunction,
+                ),
+                "num and den list coefficients in descending powers of s: 1/(0.5 s + 1) is num = [1], den = [0.5, 1]",
+            ),
+            Primitive::StateSpace => (
+                LinearFilter::from_state_space(
+                    &coefficients("a"),
+                    &coefficients("b"),
+                    &coefficients("c"),
+                    coefficients("d").first().copied().unwrap_or(0.0),
+                ),
+                "for n states: a is n×n (a matrix literal or n² numbers, row-major), b and c have n elements",
+            ),
+            _ => return None,
+        };
+        match filter {
+            Ok(filter) => Some(filter),
             Err(message) => {
                 let diagnostic = Diagnostic::new(
                     Code::InvalidArgument,
-                    format!("`{}` ({}) {message}", self.nodes[node].path, block.name.name),
+                    format!(
+                        "`{}` ({}) {message}",
+                        self.nodes[node].path, block.name.name
+                    ),
                     block.name.span,
                     "this primitive",
                 )
-                .with_help("num and den list coefficients in descending powers of s: 1/(0.5 s + 1) is num = [1], den = [0.5, 1]");
+                .with_help(help);
                 self.diagnostics.push(diagnostic);
                 None
             }
         }
     }
 
-    /// The equations of the transfer functions (controllable canonical form), their
-    /// states (zero at the start) and those states' signals.
+    /// The equations of the linear filters (x' = A x + B u, y = C x + D u), their states
+    /// (zero at the start) and those states' signals.
     fn filter_equations(
         &self,
         state_total: u32,
@@ -1000,7 +1022,7 @@ impl Lowering<'_> {
         states: &mut Vec<FlatSignal>,
     ) {
         for node in &self.nodes {
-            let Some((canonical, slots)) = &node.filter else {
+            let Some((filter, slots)) = &node.filter else {
                 continue;
             };
             let block = self.program.block(node.block);
@@ -1019,37 +1041,39 @@ impl Lowering<'_> {
                 what: what.to_string(),
                 span: block.name.span,
             };
-            let n = canonical.order();
-            let scalar = |start: u32| {
+            let n = filter.order();
+            let state = |k: usize| {
                 FlatExpr::Slots(SlotRange {
-                    start,
+                    start: slots.start + k as u32,
                     shape: Shape::Scalar,
                 })
             };
-            let constant = |value: f64| FlatExpr::Const(vec![value], Shape::Scalar);
-            let sum = |terms: Vec<FlatExpr>| {
+            // Σ coefficient · term over the non-zero coefficients (a coefficient of 1 is
+            // not multiplied: the expressions stay as a hand-written filter would be).
+            let combination = |terms: Vec<(f64, FlatExpr)>| {
                 terms
                     .into_iter()
+                    .filter(|(k, _)| *k != 0.0)
+                    .map(|(k, x)| {
+                        if k == 1.0 {
+                            x
+                        } else {
+                            FlatExpr::Binary(
+                                BinOp::Mul,
+                                Box::new(FlatExpr::Const(vec![k], Shape::Scalar)),
+                                Box::new(x),
+                            )
+                        }
+                    })
                     .reduce(|a, b| FlatExpr::Binary(BinOp::Add, Box::new(a), Box::new(b)))
-                    .unwrap_or_else(|| constant(0.0))
+                    .unwrap_or_else(|| FlatExpr::Const(vec![0.0], Shape::Scalar))
             };
-            let times = |k: f64, x: FlatExpr| {
-                FlatExpr::Binary(BinOp::Mul, Box::new(constant(k)), Box::new(x))
-            };
-            let b0 = canonical.b[0];
-            // y = Σ (b_{n+1-k} - a_{n+1-k} b_0) x_k + b_0 u
-            let mut output: Vec<FlatExpr> = (0..n)
-                .map(|k| {
-                    let coefficient = canonical.b[n - k] - canonical.a[n - 1 - k] * b0;
-                    times(coefficient, scalar(slots.start + k as u32))
-                })
-                .collect();
-            if b0 != 0.0 {
-                output.push(times(b0, FlatExpr::Slots(u)));
-            }
+            let mut output: Vec<(f64, FlatExpr)> =
+                (0..n).map(|k| (filter.c[k], state(k))).collect();
+            output.push((filter.d, FlatExpr::Slots(u)));
             equations.push(FlatEquation {
                 target: y,
-                expr: sum(output),
+                expr: combination(output),
                 origin: origin("y"),
             });
             if n == 0 {
@@ -1066,24 +1090,17 @@ impl Lowering<'_> {
                 expr: FlatExpr::Const(vec![0.0; n], Shape::Vector(n as u32)),
                 origin: origin("initial x"),
             });
-            for k in 0..n {
-                let target = SlotRange {
-                    start: slots.start + state_total + k as u32,
-                    shape: Shape::Scalar,
-                };
-                // der x_k = x_{k+1}; der x_n = u - Σ a_{n+1-k} x_k
-                let expr = if k + 1 < n {
-                    scalar(slots.start + k as u32 + 1)
-                } else {
-                    let feedback = sum((0..n)
-                        .map(|j| times(canonical.a[n - 1 - j], scalar(slots.start + j as u32)))
-                        .collect());
-                    FlatExpr::Binary(BinOp::Sub, Box::new(FlatExpr::Slots(u)), Box::new(feedback))
-                };
+            for i in 0..n {
+                let mut terms: Vec<(f64, FlatExpr)> =
+                    (0..n).map(|j| (filter.a[i * n + j], state(j))).collect();
+                terms.push((filter.b[i], FlatExpr::Slots(u)));
                 equations.push(FlatEquation {
-                    target,
-                    expr,
-                    origin: origin(&format!("der x[{}]", k + 1)),
+                    target: SlotRange {
+                        start: slots.start + state_total + i as u32,
+                        shape: Shape::Scalar,
+                    },
+                    expr: combination(terms),
+                    origin: origin(&format!("der x[{}]", i + 1)),
                 });
             }
         }
@@ -1130,7 +1147,8 @@ impl Lowering<'_> {
                 },
                 // Continuous: elaborated into states and equations instead.
                 super::native::Primitive::TransferFunction
-                | super::native::Primitive::ProperTransferFunction => continue,
+                | super::native::Primitive::ProperTransferFunction
+                | super::native::Primitive::StateSpace => continue,
             };
             updates.push(DiscreteUpdate {
                 target,
@@ -1547,6 +1565,37 @@ fn component_names(shape: Shape) -> Vec<String> {
         Shape::Matrix(r, c) => (1..=r)
             .flat_map(|i| (1..=c).map(move |j| format!("[{i},{j}]")))
             .collect(),
+    }
+}
+
+/// The values of a constant flat expression (a folded constant, or literal rows of them).
+fn constant_values(expr: &FlatExpr) -> Option<Vec<f64>> {
+    match expr {
+        FlatExpr::Const(values, _) => Some(values.clone()),
+        FlatExpr::Concat(parts, _) => {
+            let mut values = Vec::new();
+            for part in parts {
+                values.extend(constant_values(part)?);
+            }
+            Some(values)
+        }
+        FlatExpr::Unary(UnaryOp::Neg, inner) => {
+            Some(constant_values(inner)?.into_iter().map(|v| -v).collect())
+        }
+        FlatExpr::Binary(op, a, b) => {
+            let (a, b) = (constant_values(a)?, constant_values(b)?);
+            let (&[x], &[y]) = (a.as_slice(), b.as_slice()) else {
+                return None;
+            };
+            Some(vec![match op {
+                BinOp::Add => x + y,
+                BinOp::Sub => x - y,
+                BinOp::Mul => x * y,
+                BinOp::Div => x / y,
+                _ => return None,
+            }])
+        }
+        _ => None,
     }
 }
 

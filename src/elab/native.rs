@@ -18,6 +18,8 @@ pub enum Primitive {
     /// `y` is `u` through num(s)/den(s), proper (direct feedthrough when the degrees are
     /// equal).
     ProperTransferFunction,
+    /// x' = A x + B u, y = C x + D u (single input, single output).
+    StateSpace,
 }
 
 /// Names of the primitives, for messages.
@@ -27,7 +29,92 @@ pub const PRIMITIVES: &[&str] = &[
     "GaussianNoise",
     "TransferFunction",
     "ProperTransferFunction",
+    "StateSpace",
 ];
+
+/// A single-input, single-output linear filter x' = A x + B u, y = C x + D u, x(0) = 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearFilter {
+    /// A, n×n, row-major.
+    pub a: Vec<f64>,
+    /// B, n.
+    pub b: Vec<f64>,
+    /// C, n.
+    pub c: Vec<f64>,
+    /// D.
+    pub d: f64,
+}
+
+impl LinearFilter {
+    /// A transfer function in controllable canonical form.
+    pub fn from_transfer_function(
+        num: &[f64],
+        den: &[f64],
+        strict: bool,
+    ) -> Result<LinearFilter, String> {
+        let canonical = Canonical::new(num, den, strict)?;
+        let n = canonical.order();
+        let (a, b0) = (&canonical.a, canonical.b[0]);
+        // Companion form: x_k' = x_{k+1}, x_n' = u - Σ a_{n+1-k} x_k.
+        let mut matrix = vec![0.0; n * n];
+        for k in 0..n.saturating_sub(1) {
+            matrix[k * n + k + 1] = 1.0;
+        }
+        for j in 0..n {
+            matrix[(n - 1) * n + j] = -a[n - 1 - j];
+        }
+        let mut input = vec![0.0; n];
+        if let Some(last) = input.last_mut() {
+            *last = 1.0;
+        }
+        let output = (0..n)
+            .map(|k| canonical.b[n - k] - a[n - 1 - k] * b0)
+            .collect();
+        Ok(LinearFilter {
+            a: matrix,
+            b: input,
+            c: output,
+            d: b0,
+        })
+    }
+
+    /// State-space matrices; the order n is B's length.
+    pub fn from_state_space(
+        a: &[f64],
+        b: &[f64],
+        c: &[f64],
+        d: f64,
+    ) -> Result<LinearFilter, String> {
+        let n = b.len();
+        if a.len() != n * n || c.len() != n {
+            return Err(format!(
+                "needs A of n×n = {} elements, B and C of n = {n}: found A {}, B {n}, C {}",
+                n * n,
+                a.len(),
+                c.len()
+            ));
+        }
+        if a.iter()
+            .chain(b)
+            .chain(c)
+            .chain([&d])
+            .any(|x| !x.is_finite())
+        {
+            return Err("has a coefficient that is not finite".to_string());
+        }
+        Ok(LinearFilter {
+            a: a.to_vec(),
+            b: b.to_vec(),
+            c: c.to_vec(),
+            d,
+        })
+    }
+
+    /// Number of states.
+    pub fn order(&self) -> usize {
+        self.b.len()
+    }
+}
 
 /// A transfer function num(s)/den(s) in controllable canonical form, normalized so that
 /// den is monic: den = s^n + a[0] s^(n-1) + … + a[n-1], num = b[0] s^n + … + b[n].
@@ -89,6 +176,7 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
         "GaussianNoise" => (Primitive::GaussianNoise, &["mean", "sd", "period"], &[]),
         "TransferFunction" => (Primitive::TransferFunction, &["num", "den"], &["u"]),
         "ProperTransferFunction" => (Primitive::ProperTransferFunction, &["num", "den"], &["u"]),
+        "StateSpace" => (Primitive::StateSpace, &["a", "b", "c", "d"], &["u"]),
         _ => return Err("has no implementation".to_string()),
     };
     let names = |kind: LocalKind| -> Vec<&str> {

@@ -38,6 +38,8 @@ fn step_responses_match_the_analytic_ones() {
                 * ((damped * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (damped * t).sin()),
             2.0 - (-t).exp(),
             0.5 * (1.0 - (-2.0 * t).exp()),
+            1.5 - (-zeta * omega * t).exp()
+                * ((damped * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (damped * t).sin()),
         ];
         for (column, want) in expected.iter().enumerate() {
             let got = v[column + 1];
@@ -59,14 +61,15 @@ fn bad_coefficients_are_reported_before_the_run() {
     let model = dir.join("bad.blk");
     std::fs::write(
         &model,
-        "use core::TransferFunction\n\nblock Bad {\n    out y: 1\n    f = TransferFunction(num = [1, 0], den = [2, 1], u = 1)\n    y = f.y\n}\n\nsim bad {\n    model = Bad()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n}\n",
+        "use core::{TransferFunction, StateSpace}\n\nblock Bad {\n    out y: 1\n    out z: 1\n    f = TransferFunction(num = [1, 0], den = [2, 1], u = 1)\n    g = StateSpace(a = [1, 2, 3], b = [1, 1], c = [1, 1], u = 1)\n    y = f.y\n    z = g.y\n}\n\nsim bad {\n    model = Bad()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n}\n",
     )
     .expect("write");
     let (code, stderr) = blk(&["run", model.to_str().unwrap_or_default(), "-o", "/dev/null"]);
     assert_eq!(code, 1, "{stderr}");
     assert!(
         stderr.contains("`model.f` (TransferFunction) must be strictly proper")
-            && stderr.contains("ProperTransferFunction"),
+            && stderr.contains("ProperTransferFunction")
+            && stderr.contains("`model.g` (StateSpace) needs A of n×n = 4 elements"),
         "{stderr}"
     );
     let _ = std::fs::remove_dir_all(dir);
