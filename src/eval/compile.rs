@@ -25,7 +25,7 @@
 
 use std::collections::HashMap;
 
-use super::closures::{self, BinFn, Closure, Kind, MapFn, Stop, Wiring};
+use super::closures::{self, BinFn, Closure, Kind, MapFn, Micro, Stop, Wiring};
 use super::kernels::{self, FaultCode, PowPlan};
 use super::{
     BuildError, Evaluator, Fault, check_derivatives, derivative_cone, derivative_owners, reads,
@@ -44,8 +44,12 @@ pub struct CompiledModel {
     initial: Program,
     all: Program,
     cone: Program,
+    /// What can fault outside the cone, with what it needs (see [`Evaluator::watch`]).
+    watch: Program,
     owners: Vec<Option<usize>>,
     stats: CompileStats,
+    /// The lowered constants, for the listing.
+    consts: Vec<Vec<f64>>,
 }
 
 /// Counts that describe a compiled model, for tests, benchmarks and `--stats`.
@@ -55,8 +59,14 @@ pub struct CompileStats {
     pub ops: usize,
     /// Closures called per derivative evaluation when no branch is skipped (guards count).
     pub derivative_steps: usize,
+    /// Ops run per derivative evaluation (a tape's micro-ops counted one by one).
+    pub derivative_ops: usize,
     /// Closures of the whole model (`evaluate_all`).
     pub all_steps: usize,
+    /// Ops of the whole model (a tape's micro-ops counted one by one).
+    pub all_ops: usize,
+    /// Closures run after an accepted step that is not logged ([`Evaluator::watch`]).
+    pub watch_steps: usize,
     /// Closures of the initial program.
     pub initial_steps: usize,
     /// Guard steps among `all_steps`.
@@ -78,6 +88,12 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
         lowerer.origin = Some(&equation.origin);
         let value = lowerer.lower(&equation.expr)?;
         lowerer.check_target(value, equation.target.len())?;
+        if let Loc::Const(c) = value.loc {
+            // Later readers of a constant equation's slots see the constant (and fold).
+            for (offset, slot) in equation.target.range().enumerate() {
+                lowerer.const_slots.insert(slot as u32, (c, offset as u32));
+            }
+        }
         main_roots.push(value);
     }
     let mut initial_roots = Vec::with_capacity(model.initial.len());
@@ -103,8 +119,13 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
             Err(i) => Item::Initial(*i),
         })
         .collect();
+    let watch_items: Vec<Item> = watch_set(model, &lowerer, &main_roots, &cone)
+        .into_iter()
+        .map(Item::Main)
+        .collect();
     let all = layout.program(&lowerer, &all_items, false)?;
     let cone_program = layout.program(&lowerer, &cone_items, false)?;
+    let watch = layout.program(&lowerer, &watch_items, false)?;
     let initial = layout.program(&lowerer, &initial_items, true)?;
 
     let mut slots = vec![0.0; layout.total];
@@ -120,7 +141,10 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
     let stats = CompileStats {
         ops: layout.live.iter().filter(|l| **l).count(),
         derivative_steps: cone_program.steps.len(),
+        derivative_ops: cone_program.micro_ops,
         all_steps: all.steps.len(),
+        all_ops: all.micro_ops,
+        watch_steps: watch.steps.len(),
         initial_steps: initial.steps.len(),
         guards: all.guards,
         temporaries: layout.temporaries,
@@ -134,8 +158,10 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
         initial,
         all,
         cone: cone_program,
+        watch,
         owners: derivative_owners(model),
         stats,
+        consts: lowerer.consts,
     })
 }
 
@@ -151,14 +177,55 @@ impl CompiledModel {
         for (name, program) in [
             ("initial", &self.initial),
             ("derivatives", &self.cone),
+            ("watch", &self.watch),
             ("all", &self.all),
         ] {
             text.push_str(&format!("{name}: {} steps\n", program.steps.len()));
             for (index, note) in program.notes.iter().enumerate() {
-                text.push_str(&format!("  {index:3} {note}\n"));
+                text.push_str(&format!("  {index:3} {}\n", self.render(note)));
             }
         }
         text
+    }
+
+    fn render(&self, note: &Note) -> String {
+        let what = |item: &Item| {
+            match *item {
+                Item::Main(i) => self.model.equations.get(i).map(|e| e.origin.what.as_str()),
+                Item::Initial(i) => self.model.initial.get(i).map(|e| e.origin.what.as_str()),
+            }
+            .unwrap_or("?")
+        };
+        let show = |v: &Shown| match v {
+            Shown::Const(c) => self
+                .consts
+                .get(*c as usize)
+                .map(|values| format!("{values:?}"))
+                .unwrap_or_default(),
+            Shown::Slot(slot) => format!("s{slot}"),
+        };
+        match note {
+            Note::Op(kind, args, out, item) => {
+                let args: Vec<String> = args.iter().map(show).collect();
+                format!("{kind:?}({}) -> s{out}  [{}]", args.join(", "), what(item))
+            }
+            Note::Copy(from, to, item) => {
+                format!("Copy({}) -> s{to}  [{}]", show(from), what(item))
+            }
+            Note::Guard(cond, when, len, item) => format!(
+                "Guard({} is {when}, else skip {len})  [{}]",
+                show(cond),
+                what(item)
+            ),
+            Note::Tape(parts) => {
+                let mut text = format!("Tape of {} ops", parts.len());
+                for part in parts {
+                    text.push_str("\n        ");
+                    text.push_str(&self.render(part));
+                }
+                text
+            }
+        }
     }
 
     fn load(&mut self, t: f64, x: &[f64]) -> Result<(), Fault> {
@@ -166,18 +233,28 @@ impl CompiledModel {
         if x.len() != n {
             return Err(wrong_length(t, "the state vector", x.len(), n));
         }
-        self.slots[..n].copy_from_slice(x);
+        // A plain loop: for a few states it beats the call to `memcpy`.
+        for (slot, value) in self.slots[..n].iter_mut().zip(x) {
+            *slot = *value;
+        }
         self.slots[self.time_slot] = t;
         Ok(())
     }
 
     fn fault(&self, program: &Program, step: usize, stop: Stop, time: f64) -> Fault {
-        let origin = program.origin.get(step).and_then(|item| match item {
+        let item = match stop {
+            Stop::TapeFault(_, micro) => program
+                .tape_origin
+                .get(step)
+                .and_then(|items| items.get(micro as usize)),
+            _ => program.origin.get(step),
+        };
+        let origin = item.and_then(|item| match item {
             Item::Main(i) => self.model.equations.get(*i).map(|e| e.origin.clone()),
             Item::Initial(i) => self.model.initial.get(*i).map(|e| e.origin.clone()),
         });
         let message = match stop {
-            Stop::Fault(kind) => {
+            Stop::Fault(kind) | Stop::TapeFault(kind, _) => {
                 let value = self.slots.last().copied().unwrap_or(f64::NAN);
                 FaultCode::new(kind, value).message()
             }
@@ -209,7 +286,16 @@ impl Evaluator for CompiledModel {
         if dx.len() != n {
             return Err(wrong_length(t, "the derivative vector", dx.len(), n));
         }
-        dx.copy_from_slice(&self.slots[n..2 * n]);
+        // Copy out and test finiteness in one pass: `d * 0.0` is 0 for a finite d and NaN
+        // otherwise, and NaN survives the sum; the fault itself is made by the shared check.
+        let mut poison = 0.0;
+        for (d, slot) in dx.iter_mut().zip(&self.slots[n..2 * n]) {
+            *d = *slot;
+            poison += *slot * 0.0;
+        }
+        if poison == 0.0 {
+            return Ok(());
+        }
         check_derivatives(&self.model, &self.owners, t, dx)
     }
 
@@ -222,6 +308,17 @@ impl Evaluator for CompiledModel {
         check_derivatives(&self.model, &self.owners, t, &self.slots[n..2 * n])
     }
 
+    fn watch(&mut self, t: f64, x: &[f64]) -> Result<(), Fault> {
+        if self.watch.steps.is_empty() {
+            return Ok(());
+        }
+        self.load(t, x)?;
+        if let Err((step, stop)) = run(&self.watch, &mut self.slots) {
+            return Err(self.fault(&self.watch, step, stop, t));
+        }
+        Ok(())
+    }
+
     fn slots(&self) -> &[f64] {
         &self.slots[..self.model.slot_count]
     }
@@ -229,6 +326,35 @@ impl Evaluator for CompiledModel {
     fn state_count(&self) -> usize {
         self.model.state_count
     }
+}
+
+/// The equations [`Evaluator::watch`] runs, in order: none when every equation that can
+/// fault lies in the derivative cone (the next derivative evaluation finds its fault at the
+/// same time and state); else every equation that can fault and what it reads, so that the
+/// first fault in equation order is the one `evaluate_all` would report.
+fn watch_set(model: &FlatModel, lw: &Lowerer, roots: &[Val], cone: &[bool]) -> Vec<usize> {
+    // Ops are made after their operands, so one pass in id order propagates.
+    let mut can_fault = vec![false; lw.ops.len()];
+    for (id, op) in lw.ops.iter().enumerate() {
+        can_fault[id] = op.kind.fallible()
+            || op
+                .args
+                .iter()
+                .any(|a| a.op().is_some_and(|a| a < id && can_fault[a]));
+    }
+    let seeds: Vec<bool> = roots
+        .iter()
+        .map(|root| root.op().is_some_and(|id| can_fault[id]))
+        .collect();
+    if !seeds
+        .iter()
+        .zip(cone)
+        .any(|(seed, in_cone)| *seed && !*in_cone)
+    {
+        return Vec::new();
+    }
+    let marked = super::dependency_closure(model, seeds);
+    (0..marked.len()).filter(|i| marked[*i]).collect()
 }
 
 // ---------------------------------------------------------------------------------------
@@ -245,9 +371,13 @@ enum Item {
 struct Program {
     steps: Vec<Closure>,
     origin: Vec<Item>,
+    /// For a tape step, the item of each of its micro-ops (empty for other steps).
+    tape_origin: Vec<Vec<Item>>,
+    /// Ops run when no branch is skipped (a tape counts its micro-ops).
+    micro_ops: usize,
     guards: usize,
-    /// One line per step, for [`CompiledModel::listing`].
-    notes: Vec<String>,
+    /// What each step does, for [`CompiledModel::listing`].
+    notes: Vec<Note>,
 }
 
 /// Run a program. Straight-line programs (no guards) take the tight loop.
@@ -417,6 +547,8 @@ struct Lowerer<'m> {
     op_ids: HashMap<Key, u32>,
     regions: Vec<Region>,
     current: u32,
+    /// Slots of equations whose value is constant: the constant and the offset in it.
+    const_slots: HashMap<u32, (u32, u32)>,
 }
 
 type Lowered<T> = Result<T, BuildError>;
@@ -435,6 +567,7 @@ impl<'m> Lowerer<'m> {
                 depth: 0,
             }],
             current: 0,
+            const_slots: HashMap::new(),
         }
     }
 
@@ -581,6 +714,15 @@ impl<'m> Lowerer<'m> {
         {
             return Ok(self.constant(values, shape));
         }
+        // `x * 1`, `1 * x`, `x / 1` are `x`, bit for bit (units written as `* 1 s`).
+        let one = |v: &Val| self.const_scalar(*v) == Some(1.0);
+        match (kind, args.as_slice()) {
+            (Kind::Bin(BinFn::Mul), [a, b]) if one(a) => return Ok(*b),
+            (Kind::Bin(BinFn::Mul), [a, b]) if one(b) => return Ok(*a),
+            (Kind::Scale(_), [k, x]) if one(k) => return Ok(*x),
+            (Kind::Bin(BinFn::Div) | Kind::DivN(_), [x, k]) if one(k) => return Ok(*x),
+            _ => {}
+        }
         // `(a op b) op c` in one closure.
         if let Kind::Bin(g) = kind
             && g.is_arith()
@@ -704,6 +846,24 @@ impl<'m> Lowerer<'m> {
             FlatExpr::Slots(range) => {
                 if range.range().end > self.model.slot_count {
                     return self.err(format!("slots {:?} out of range", range.range()));
+                }
+                if let Some(&(c, offset)) = self.const_slots.get(&range.start) {
+                    let whole = range.range().enumerate().all(|(i, slot)| {
+                        self.const_slots.get(&(slot as u32)) == Some(&(c, offset + i as u32))
+                    });
+                    if whole {
+                        let constant = Val {
+                            loc: Loc::Const(c),
+                            shape: range.shape,
+                        };
+                        let values = &self.consts[c as usize];
+                        if offset == 0 && values.len() == range.len() {
+                            return Ok(constant);
+                        }
+                        let values =
+                            values[offset as usize..offset as usize + range.len()].to_vec();
+                        return Ok(self.constant(values, range.shape));
+                    }
                 }
                 Ok(Val {
                     loc: Loc::Slot(range.start),
@@ -1376,10 +1536,55 @@ impl Layout {
         }
         let mut steps = Vec::with_capacity(emitter.specs.len());
         let mut origin = Vec::with_capacity(emitter.specs.len());
+        let mut tape_origin = Vec::with_capacity(emitter.specs.len());
         let mut guards = 0;
         let mut notes = Vec::with_capacity(emitter.specs.len());
+        // Guards skip a number of steps, so only straight-line programs get tapes.
+        let straight = !emitter
+            .specs
+            .iter()
+            .any(|(spec, _)| matches!(spec, Spec::Guard(..)));
+        let mut run: Vec<(Micro, Item, Note)> = Vec::new();
+        let flush = |run: &mut Vec<(Micro, Item, Note)>,
+                     steps: &mut Vec<Closure>,
+                     origin: &mut Vec<Item>,
+                     tape_origin: &mut Vec<Vec<Item>>,
+                     notes: &mut Vec<Note>| {
+            if run.is_empty() {
+                return;
+            }
+            let mut parts = Vec::with_capacity(run.len());
+            let mut items = Vec::with_capacity(run.len());
+            let mut micros = Vec::with_capacity(run.len());
+            for (micro, item, note) in run.drain(..) {
+                parts.push(note);
+                items.push(item);
+                micros.push(micro);
+            }
+            origin.push(items[0]);
+            tape_origin.push(items);
+            notes.push(Note::Tape(parts));
+            steps.push(closures::tape(micros));
+        };
+        let mut micros = Vec::new();
         for (spec, item) in &emitter.specs {
+            micros.clear();
+            if straight && self.micros(lw, spec, &mut micros)? {
+                let note = self.note(lw, spec, item);
+                for micro in &micros {
+                    run.push((*micro, *item, note.clone()));
+                }
+                continue;
+            }
+            flush(
+                &mut run,
+                &mut steps,
+                &mut origin,
+                &mut tape_origin,
+                &mut notes,
+            );
             origin.push(*item);
+            tape_origin.push(Vec::new());
             notes.push(self.note(lw, spec, item));
             let step = match *spec {
                 Spec::Op(id) => self.closure(lw, id)?,
@@ -1406,42 +1611,110 @@ impl Layout {
             };
             steps.push(step);
         }
+        flush(
+            &mut run,
+            &mut steps,
+            &mut origin,
+            &mut tape_origin,
+            &mut notes,
+        );
+        let micro_ops = tape_origin.iter().map(|items| items.len().max(1)).sum();
         Ok(Program {
             steps,
             origin,
+            tape_origin,
             guards,
             notes,
+            micro_ops,
         })
     }
 
-    fn note(&self, lw: &Lowerer, spec: &Spec, item: &Item) -> String {
-        let what = match *item {
-            Item::Main(i) => lw.model.equations.get(i).map(|e| e.origin.what.as_str()),
-            Item::Initial(i) => lw.model.initial.get(i).map(|e| e.origin.what.as_str()),
+    /// The micro-ops of a step, when it has them (checked like [`Layout::closure`]).
+    fn micros(&self, lw: &Lowerer, spec: &Spec, micros: &mut Vec<Micro>) -> Lowered<bool> {
+        let micro = self.micro(lw, spec)?;
+        if let Some(micro) = micro {
+            micros.push(micro);
+            return Ok(true);
         }
-        .unwrap_or("?");
+        let Spec::Op(id) = *spec else {
+            return Ok(false);
+        };
+        let op = &lw.ops[id];
+        if !matches!(op.kind, Kind::Concat(_)) {
+            return Ok(false);
+        }
+        // A literal's remaining parts: one copy each.
+        let out = self.out[id];
+        let mut inputs = Vec::new();
+        for (part, offset) in &self.remaining[id] {
+            let from = self.slot(*part);
+            let n = part.len();
+            let Some(micro) = Micro::of(Kind::Copy(n as u32), &[from], out + offset, &|_| None)
+            else {
+                micros.clear();
+                return Ok(false);
+            };
+            micros.push(micro);
+            inputs.push((from, n));
+        }
+        self.check(&inputs, (out, op.shape.slot_count()), false)?;
+        Ok(true)
+    }
+
+    /// The micro-op of a step, when it has one (checked like [`Layout::closure`]).
+    fn micro(&self, lw: &Lowerer, spec: &Spec) -> Lowered<Option<Micro>> {
+        match *spec {
+            Spec::Op(id) => {
+                let op = &lw.ops[id];
+                if matches!(op.kind, Kind::Concat(_)) || op.kind.aux_len() > 0 {
+                    return Ok(None);
+                }
+                let out = self.out[id];
+                let args: Vec<usize> = op.args.iter().map(|a| self.slot(*a)).collect();
+                let constant = |i: usize| op.args.get(i).and_then(|a| lw.const_scalar(*a));
+                let Some(micro) = Micro::of(op.kind, &args, out, &constant) else {
+                    return Ok(None);
+                };
+                let inputs: Vec<(usize, usize)> = op
+                    .args
+                    .iter()
+                    .zip(&args)
+                    .map(|(a, s)| (*s, a.len()))
+                    .collect();
+                self.check(&inputs, (out, op.shape.slot_count()), false)?;
+                Ok(Some(micro))
+            }
+            Spec::Copy(from, to) => {
+                let n = from.len();
+                let from_slot = self.slot(from);
+                let Some(micro) = Micro::of(Kind::Copy(n as u32), &[from_slot], to, &|_| None)
+                else {
+                    return Ok(None);
+                };
+                self.check(&[(from_slot, n)], (to, n), true)?;
+                Ok(Some(micro))
+            }
+            Spec::Guard(..) => Ok(None),
+        }
+    }
+
+    /// What the listing shows for a step (rendered only when asked for).
+    fn note(&self, lw: &Lowerer, spec: &Spec, item: &Item) -> Note {
         let show = |v: &Val| match v.loc {
-            Loc::Const(c) => format!("{:?}", lw.consts[c as usize]),
-            _ => format!("s{}", self.slot(*v)),
+            Loc::Const(c) => Shown::Const(c),
+            _ => Shown::Slot(self.slot(*v)),
         };
         match spec {
             Spec::Op(id) => {
                 let op = &lw.ops[*id];
-                let args: Vec<String> = match op.kind {
+                let args: Vec<Shown> = match op.kind {
                     Kind::Concat(_) => self.remaining[*id].iter().map(|(v, _)| show(v)).collect(),
                     _ => op.args.iter().map(show).collect(),
                 };
-                format!(
-                    "{:?}({}) -> s{}  [{what}]",
-                    op.kind,
-                    args.join(", "),
-                    self.out[*id]
-                )
+                Note::Op(op.kind, args, self.out[*id], *item)
             }
-            Spec::Copy(from, to) => format!("Copy({}) -> s{to}  [{what}]", show(from)),
-            Spec::Guard(cond, when, len) => {
-                format!("Guard({} is {when}, else skip {len})  [{what}]", show(cond))
-            }
+            Spec::Copy(from, to) => Note::Copy(show(from), *to, *item),
+            Spec::Guard(cond, when, len) => Note::Guard(show(cond), *when, *len, *item),
         }
     }
 
@@ -1521,6 +1794,22 @@ impl Layout {
             },
         ))
     }
+}
+
+/// An argument as the listing shows it.
+#[derive(Clone, Debug)]
+enum Shown {
+    Slot(usize),
+    Const(u32),
+}
+
+/// A step as the listing shows it.
+#[derive(Clone, Debug)]
+enum Note {
+    Op(Kind, Vec<Shown>, usize, Item),
+    Copy(Shown, usize, Item),
+    Guard(Shown, bool, u32, Item),
+    Tape(Vec<Note>),
 }
 
 #[derive(Clone, Copy)]

@@ -98,6 +98,15 @@ pub trait Evaluator {
     /// Evaluate every equation at (t, x) (for logging and events); afterwards `slots()`
     /// holds all signals. Non-finite derivatives are faults here too.
     fn evaluate_all(&mut self, t: f64, x: &[f64]) -> Result<(), Fault>;
+    /// After an accepted step that is not logged: evaluate at (t, x) whatever could fault
+    /// outside the derivative cone (and what it needs), so that such a fault is reported at
+    /// the step where it happens, as [`Evaluator::evaluate_all`] would; faults inside the
+    /// cone (and non-finite derivatives) show at the next step's first derivative
+    /// evaluation, at the same (t, x). Afterwards `slots()` need not hold every signal.
+    /// The default evaluates everything.
+    fn watch(&mut self, t: f64, x: &[f64]) -> Result<(), Fault> {
+        self.evaluate_all(t, x)
+    }
     /// The model's slots (`FlatModel::slot_count` of them; working space is not shown).
     fn slots(&self) -> &[f64];
     /// Number of states.
@@ -159,16 +168,22 @@ fn writers(model: &FlatModel) -> Vec<Option<usize>> {
 /// read; both branches of an `if` count).
 pub(crate) fn derivative_cone(model: &FlatModel) -> Vec<bool> {
     let n = model.state_count;
+    let seeds = model
+        .equations
+        .iter()
+        .map(|equation| {
+            let target = equation.target.range();
+            target.start < 2 * n && target.end > n
+        })
+        .collect();
+    dependency_closure(model, seeds)
+}
+
+/// The equations marked in `seeds` and, transitively, every equation they read.
+pub(crate) fn dependency_closure(model: &FlatModel, seeds: Vec<bool>) -> Vec<bool> {
     let writer = writers(model);
-    let mut in_cone = vec![false; model.equations.len()];
-    let mut work: Vec<usize> = Vec::new();
-    for (index, equation) in model.equations.iter().enumerate() {
-        let target = equation.target.range();
-        if target.start < 2 * n && target.end > n {
-            in_cone[index] = true;
-            work.push(index);
-        }
-    }
+    let mut marked = seeds;
+    let mut work: Vec<usize> = (0..marked.len()).filter(|i| marked[*i]).collect();
     let mut ranges = Vec::new();
     while let Some(index) = work.pop() {
         ranges.clear();
@@ -176,15 +191,15 @@ pub(crate) fn derivative_cone(model: &FlatModel) -> Vec<bool> {
         for range in &ranges {
             for slot in range.clone() {
                 if let Some(Some(w)) = writer.get(slot)
-                    && !in_cone[*w]
+                    && !marked[*w]
                 {
-                    in_cone[*w] = true;
+                    marked[*w] = true;
                     work.push(*w);
                 }
             }
         }
     }
-    in_cone
+    marked
 }
 
 /// For each state, the equation that defines its derivative.

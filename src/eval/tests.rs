@@ -549,12 +549,16 @@ fn scalar_kernels() {
     assert!(kernels::log(0.0).is_err());
     assert!(kernels::log10(-1.0).is_err());
     assert!(kernels::sqrt(f64::NAN).is_ok_and(f64::is_nan));
-    // powi's order for small exponents, which the compiler's unrolled forms rely on.
+    // powi's order for small exponents, which the compiler's unrolled forms rely on (the
+    // exponent hidden from the optimizer, which may expand a constant one its own way).
     let mut rng = Rng::new(5);
     for _ in 0..1000 {
         let x = rng.range(-10.0, 10.0);
-        assert_eq!(x.powi(2).to_bits(), (x * x).to_bits());
-        assert_eq!(x.powi(3).to_bits(), (x * (x * x)).to_bits());
+        let n = |n: i32| std::hint::black_box(n);
+        assert_eq!(x.powi(n(2)).to_bits(), (x * x).to_bits());
+        assert_eq!(x.powi(n(3)).to_bits(), (x * (x * x)).to_bits());
+        assert_eq!(x.powi(n(4)).to_bits(), ((x * x) * (x * x)).to_bits());
+        assert_eq!(x.powi(n(5)).to_bits(), (x * ((x * x) * (x * x))).to_bits());
     }
 }
 
@@ -1359,7 +1363,7 @@ fn common_subexpressions_are_computed_once() {
         "{with_sharing:?} vs {without:?}"
     );
     assert!(
-        with_sharing.all_steps + 3 <= without.all_steps,
+        with_sharing.all_ops + 3 <= without.all_ops,
         "{with_sharing:?} vs {without:?}"
     );
 }
@@ -1387,8 +1391,8 @@ fn the_derivative_cone_leaves_out_logged_signals() {
     let model = b.build();
     let mut fast = compiled(&model);
     let stats = fast.stats();
-    assert_eq!(stats.derivative_steps, 3, "{stats:?}");
-    assert_eq!(stats.all_steps, 5, "{stats:?}");
+    assert_eq!(stats.derivative_ops, 3, "{stats:?}");
+    assert_eq!(stats.all_ops, 5, "{stats:?}");
     let mut dx = [0.0; 3];
     assert!(fast.derivatives(0.0, &[1.0, 2.0, 2.0], &mut dx).is_ok());
     assert_eq!(dx, [-3.0, -6.0, -6.0]);
@@ -1841,7 +1845,9 @@ fn ballistic_matches_the_native_reference_and_the_oracle() {
     let stats = fast.stats();
     // The closure budget of DESIGN §6, recorded: see the report in ARCHITECTURE.md.
     println!("{stats:?}\n{}", fast.listing());
-    assert!(stats.derivative_steps <= 80, "{stats:?}");
+    // 59 ops in 3 closures: two tapes around the table lookup.
+    assert!(stats.derivative_steps <= 3, "{stats:?}");
+    assert!(stats.derivative_ops <= 59, "{stats:?}");
     let mut oracle = tree(&model);
     // The oracle and the compiled evaluator agree bit for bit along a trajectory.
     let a = rk4(&mut fast, 200, 1e-3);

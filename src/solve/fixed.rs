@@ -125,7 +125,10 @@ impl FixedStepper {
             grid_index,
         } = self.plan(origin, t_start, t_limit);
         self.last = None;
-        self.x_start.copy_from_slice(x);
+        // Plain loops: for a few states they beat the call to `memcpy`.
+        for (start, value) in self.x_start.iter_mut().zip(x.iter()) {
+            *start = *value;
+        }
         // The new state is built in `x_end` so that a fault leaves the caller's `x` alone.
         match self.scheme {
             Scheme::Euler => self.euler(system, t_start, h, stats)?,
@@ -135,7 +138,9 @@ impl FixedStepper {
         if let Err(index) = check_finite(&self.x_end) {
             return Err(non_finite_state(index, t_end));
         }
-        x.copy_from_slice(&self.x_end);
+        for (value, end) in x.iter_mut().zip(&self.x_end) {
+            *value = *end;
+        }
         *t = t_end;
         self.last = Some((t_start, t_end, h));
         self.grid_end = grid_index.map(|index| (t_end, index));

@@ -146,7 +146,15 @@ pub fn run(
                 }
             }
         }
-        if let Err(fault) = evaluator.evaluate_all(t, &x) {
+        // Every signal only where it is logged or a crossing is watched; else only what
+        // could fault (the evaluator's `watch`).
+        let on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
+        let evaluated = if on_log || plan.stop_when.is_some() || t >= plan.stop {
+            evaluator.evaluate_all(t, &x)
+        } else {
+            evaluator.watch(t, &x)
+        };
+        if let Err(fault) = evaluated {
             report.end = RunEnd::Fault(fault);
             return Ok(report);
         }
@@ -184,7 +192,6 @@ pub fn run(
             }
             crossing_value = Some(after);
         }
-        let on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
         if on_log {
             row(t, evaluator.slots()).map_err(io)?;
             report.rows += 1;

@@ -222,6 +222,13 @@ fn the_benchmark_model_ends_on_the_reference_state() {
         ]
     );
     let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
+    // The closure budget (DESIGN §6; the figures are in ARCHITECTURE.md): the derivative
+    // cone is two tapes around the table lookup.
+    let stats = compiled.stats();
+    println!("{stats:?}\n{}", compiled.listing());
+    assert!(stats.derivative_steps <= 3, "{stats:?}");
+    assert!(stats.derivative_ops <= 46, "{stats:?}");
+    assert_eq!(stats.watch_steps, 0, "{stats:?}");
     let (report, rows) = rows(&mut compiled, &elaborated);
     assert_eq!(report.steps, 60_000);
     assert_eq!(rows.len(), 601, "every 100 steps from t = 0 to 60 s");
@@ -241,5 +248,90 @@ fn the_benchmark_model_ends_on_the_reference_state() {
             relative < 1e-9,
             "component {index}: {value} vs {reference} ({relative:e} relative)"
         );
+    }
+}
+
+/// WORKLOAD.md's reference for satellite 0 of the constellation with N = 1 after one day,
+/// as printed there (12 significant digits).
+const CONSTELLATION_REFERENCE: [f64; 6] = [
+    3.75001478827e5,
+    4.12181062855e6,
+    5.48447250997e6,
+    -7.58701544131e3,
+    6.37682567620e2,
+    3.18351165614e1,
+];
+
+/// The constellation example with `n` satellites, written to a file of its own.
+fn constellation_with(n: usize, tag: &str) -> PathBuf {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/bench/constellation.blk");
+    let text = std::fs::read_to_string(&file).expect("the example");
+    let sim = "model = Constellation(n = 100)";
+    assert!(text.contains(sim), "the example's sim sets n = 100");
+    let dir = std::env::temp_dir().join(format!("blk-constellation-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("constellation.blk");
+    let text = text.replace(sim, &format!("model = Constellation(n = {n})"));
+    std::fs::write(&path, text).expect("write the model");
+    path
+}
+
+#[test]
+fn the_constellation_satellite_0_ends_on_the_reference_state() {
+    let path = constellation_with(1, "one");
+    let (analysis, ids) = sims(&path);
+    let elaborated = elaborate(&analysis.program, &analysis.checked, ids[0]).expect("elaborates");
+    assert_eq!(elaborated.model.state_count, 6);
+    let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
+    let (report, rows) = rows(&mut compiled, &elaborated);
+    assert_eq!(report.steps, 8640, "one day at 10 s");
+    let last = rows.last().expect("rows");
+    assert_eq!(last[0], 86_400.0);
+    // As in the native reference's test: the printed digits (half a unit in the 12th,
+    // 5e-12 relative) plus 1e-12 of the vector's magnitude, the round-off that equivalent
+    // orders of the J2 formula accumulate over 8640 steps in the small components.
+    for (lo, hi) in [(0, 3), (3, 6)] {
+        let reference = &CONSTELLATION_REFERENCE[lo..hi];
+        let magnitude = reference.iter().map(|c| c * c).sum::<f64>().sqrt();
+        for (i, want) in reference.iter().enumerate() {
+            let got = last[1 + lo + i];
+            let tolerance = 5e-12 * want.abs() + 1e-12 * magnitude;
+            assert!(
+                (got - want).abs() <= tolerance,
+                "component {}: {got:.11e} vs {want:.11e}",
+                lo + i
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(path.parent().expect("temp dir"));
+}
+
+#[test]
+fn constellation_satellites_follow_their_own_orbits_independently() {
+    // Satellite 1 of 3 starts at u = 0 like the single satellite and follows it bit for
+    // bit; the compiled evaluator and the oracle agree on the whole system.
+    let one = constellation_with(1, "ind1");
+    let three = constellation_with(3, "ind3");
+    let mut finals = Vec::new();
+    for path in [&one, &three] {
+        let text = std::fs::read_to_string(path).expect("model");
+        std::fs::write(path, text.replace("stop = 1 day", "stop = 1000 s")).expect("write");
+        let (analysis, ids) = sims(path);
+        let elaborated =
+            elaborate(&analysis.program, &analysis.checked, ids[0]).expect("elaborates");
+        let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
+        let mut tree = blk::eval::tree(&elaborated.model);
+        let (_, compiled_rows) = rows(&mut compiled, &elaborated);
+        let (_, tree_rows) = rows(&mut tree, &elaborated);
+        let bits = |rows: &[Vec<f64>]| -> Vec<u64> {
+            rows.iter().flatten().map(|v| v.to_bits()).collect()
+        };
+        assert_eq!(bits(&compiled_rows), bits(&tree_rows));
+        println!("{}", compiled.listing());
+        finals.push(compiled_rows.last().expect("rows").clone());
+    }
+    assert_eq!(finals[0], finals[1]);
+    for path in [one, three] {
+        let _ = std::fs::remove_dir_all(path.parent().expect("temp dir"));
     }
 }
