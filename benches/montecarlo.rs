@@ -54,7 +54,10 @@ fn main() {
         .iter()
         .map(|t| t.iter().min().map_or(f64::NAN, Duration::as_secs_f64))
         .collect();
-    println!("blk mc, {runs} runs of 10 s: --jobs 1 {:.2} s, --jobs 2 {:.2} s", best[0], best[1]);
+    println!(
+        "blk mc, {runs} runs of 10 s: --jobs 1 {:.2} s, --jobs 2 {:.2} s",
+        best[0], best[1]
+    );
     println!(
         "speed-up --jobs 2 over --jobs 1: {:.2}   [target 1.8]",
         best[0] / best[1]

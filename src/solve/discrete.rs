@@ -65,6 +65,14 @@ impl<'p> Held<'p> {
             .min_by(f64::total_cmp)
     }
 
+    /// Whether an update is due at `t` (every step for an update without a period).
+    pub(super) fn is_due(&self, t: f64) -> bool {
+        let tolerance = 1e-9 * t.abs().max(1.0);
+        self.updates.iter().zip(&self.next).any(|(update, k)| {
+            update.period <= 0.0 || t >= self.start + *k as f64 * update.period - tolerance
+        })
+    }
+
     /// Apply the updates due at `t` (the end of an accepted step, or the start); true when
     /// any applied, so the caller re-evaluates the signals that read them.
     pub(super) fn apply(&mut self, t: f64, evaluator: &mut dyn Evaluator) -> bool {

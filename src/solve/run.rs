@@ -183,7 +183,16 @@ pub fn run_with(
                 }
             }
         }
-        if let Err(fault) = evaluator.evaluate_all(t, &x) {
+        // Every signal only where it is logged or a crossing is watched; else only what
+        // could fault (the evaluator's `watch`).
+        let on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
+        // (Held values sample the signals at their instants: those steps see every signal.)
+        let evaluated = if on_log || plan.stop_when.is_some() || t >= plan.stop || held.is_due(t) {
+            evaluator.evaluate_all(t, &x)
+        } else {
+            evaluator.watch(t, &x)
+        };
+        if let Err(fault) = evaluated {
             report.end = RunEnd::Fault(fault);
             return Ok(report);
         }
@@ -233,7 +242,6 @@ pub fn run_with(
                 crossing_value = evaluator.slots().get(slot).copied();
             }
         }
-        let on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
         if on_log {
             row(t, evaluator.slots()).map_err(io)?;
             report.rows += 1;
@@ -250,6 +258,10 @@ pub fn run_with(
             .is_some_and(|cancel| cancel.load(Ordering::Relaxed))
         {
             if last_logged < t {
+                if let Err(fault) = evaluator.evaluate_all(t, &x) {
+                    report.end = RunEnd::Fault(fault);
+                    return Ok(report);
+                }
                 row(t, evaluator.slots()).map_err(io)?;
                 report.rows += 1;
             }
