@@ -52,6 +52,14 @@ enum Command {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
+    /// List the standard library: every module, or one, with one block per line.
+    Lib {
+        /// Only this module (`ag`, `atm`, `grv`, …).
+        library: Option<String>,
+        /// Print the Markdown reference instead (`docs/stdlib.md`).
+        #[arg(long)]
+        markdown: bool,
+    },
     /// Print the long explanation of a diagnostic code (e.g. `blk explain U001`).
     Explain {
         /// The code.
@@ -110,12 +118,36 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Check { files, format } => check(&files, format),
         Command::Explain { code } => explain(&code),
+        Command::Lib { library, markdown } => lib(library.as_deref(), markdown),
         Command::Run {
             file,
             sim,
             output,
             plot,
         } => run::run(&file, sim.as_deref(), output.as_deref(), plot.as_deref()),
+    }
+}
+
+fn lib(library: Option<&str>, markdown: bool) -> ExitCode {
+    use crate::resolve::stdlib;
+    if markdown {
+        print!("{}", stdlib::markdown());
+        return ExitCode::SUCCESS;
+    }
+    match stdlib::listing(library) {
+        Some(text) => {
+            print!("{text}");
+            ExitCode::SUCCESS
+        }
+        None => {
+            let names: Vec<&str> = stdlib::module_names().collect();
+            eprintln!(
+                "error: no library `{}`; the libraries are {}",
+                library.unwrap_or(""),
+                names.join(", ")
+            );
+            ExitCode::from(2)
+        }
     }
 }
 

@@ -84,6 +84,24 @@ pub enum FlatExpr {
     /// Scalars or vectors laid side by side: a vector literal (all scalars) or a matrix
     /// literal (rows, each a vector); `shape` is the result.
     Concat(Vec<FlatExpr>, Shape),
+    /// The primitive behind a `native block` output, with its arguments in the order the
+    /// primitive documents (`crate::eval::native`).
+    Native(NativeFn, Vec<FlatExpr>),
+}
+
+/// A primitive implemented in Rust, with the sizes it works on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum NativeFn {
+    /// `GrvSphericalHarmonics`: args `[r (3), mu, re, c, s]` with `coefficients`
+    /// unnormalized coefficients each (triangular, `n(n+1)/2 + m`); a vec3 out.
+    GravityHarmonics {
+        /// Highest degree summed.
+        degree: u32,
+        /// Highest order summed.
+        order: u32,
+        /// Length of each coefficient table.
+        coefficients: u32,
+    },
 }
 
 /// `target = expr`.

@@ -347,7 +347,7 @@ impl Lowering<'_> {
             ));
             return id;
         }
-        if block.native {
+        if block.native && !super::native::known(&block.name.name) {
             self.diagnostics.push(
                 Diagnostic::new(
                     Code::NativeBody,
@@ -605,6 +605,9 @@ impl Lowering<'_> {
                 }
                 signals.push(signal);
             }
+            if block.native && super::native::known(&block.name.name) {
+                self.native_equations(node, &mut equations);
+            }
             for equation in &block.equations {
                 let Some(expr) = self.expr(&equation.value, node) else {
                     continue;
@@ -781,6 +784,57 @@ impl Lowering<'_> {
             initial,
             initial_order,
             signals,
+        }
+    }
+
+    /// The equations of a native instance's outputs (`super::native`); a param or size the
+    /// primitive cannot take is reported at the block's name.
+    fn native_equations(&mut self, node: usize, equations: &mut Vec<FlatEquation>) {
+        let block = self.program.block(self.nodes[node].block);
+        let local_named = |name: &str, kind: LocalKind| {
+            block
+                .locals
+                .iter()
+                .position(|local| local.kind == kind && local.name.name == name)
+        };
+        let params = &self.nodes[node].params;
+        let slots = &self.nodes[node].slots;
+        let param = |name: &str| match params.get(local_named(name, LocalKind::Param)?)? {
+            Some(FlatExpr::Const(values, _)) => Some(values.clone()),
+            _ => None,
+        };
+        let input = |name: &str| {
+            slots
+                .get(local_named(name, LocalKind::Input)?)
+                .copied()
+                .flatten()
+                .map(FlatExpr::Slots)
+        };
+        match super::native::lower(&block.name.name, &param, &input) {
+            Ok(outputs) => {
+                for (name, expr) in outputs {
+                    let Some(index) = local_named(name, LocalKind::Output) else {
+                        continue;
+                    };
+                    if let Some(target) = slots[index] {
+                        equations.push(FlatEquation {
+                            target,
+                            expr,
+                            origin: Origin {
+                                instance: self.nodes[node].path.clone(),
+                                what: name.to_string(),
+                                span: block.locals[index].span,
+                            },
+                        });
+                    }
+                }
+            }
+            Err(message) => self.diagnostics.push(Diagnostic::new(
+                Code::NativeBody,
+                format!("native block `{}`: {message}", block.name.name),
+                block.name.span,
+                "this primitive",
+            )),
         }
     }
 
@@ -998,6 +1052,18 @@ impl Lowering<'_> {
                 rows.first().map(Vec::len).unwrap_or(0) as u32,
             )),
             ExprKind::Vector(elements) => Some(Shape::Vector(elements.len() as u32)),
+            // A constant vector (`TABLE[2]`): its length, from its value.
+            ExprKind::Const(_) => match consteval::eval(
+                expr,
+                ConstEnv {
+                    program: self.program,
+                    block: None,
+                    locals: None,
+                },
+            )? {
+                Value::Vector(values) => Some(Shape::Vector(values.len() as u32)),
+                Value::Scalar(_) | Value::Bool(_) => Some(Shape::Scalar),
+            },
             _ => None,
         }
     }
@@ -1211,7 +1277,9 @@ fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
                 stack.push(b);
                 stack.push(c);
             }
-            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) => stack.extend(args),
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args)
+            }
         }
     }
 }

@@ -8,5 +8,6 @@
 
 pub mod flat;
 mod lower;
+mod native;
 
 pub use lower::{Elaborated, LogColumn, RunPlan, elaborate};

@@ -6,6 +6,7 @@
 //! the general kernels on sub-slices.
 
 use super::kernels::{self, FaultCode, FaultKind};
+use crate::elab::flat::NativeFn;
 
 /// Why a closure did not simply return: a fault (its value is in the last slot), or a
 /// guard asking to skip the next `n` steps.
@@ -179,6 +180,8 @@ pub(super) enum Kind {
     QuatOf,
     /// `[xs, ys, x]`, n breakpoints; the wiring's aux slot keeps the last interval.
     Interp(u32),
+    /// A native primitive: arguments as `super::native::arg_lens` says.
+    Native(NativeFn),
 }
 
 impl Kind {
@@ -200,6 +203,7 @@ impl Kind {
     pub(super) fn scratch_len(self) -> usize {
         match self {
             Kind::Inv(n) | Kind::Det(n) if n > 3 => (n as usize) * (n as usize),
+            Kind::Native(f) => super::native::scratch_len(f),
             _ => 0,
         }
     }
@@ -669,6 +673,7 @@ pub(super) fn build(kind: Kind, w: &Wiring) -> Closure {
             }
         }
         Kind::Inv(n) => inv_closure(n as usize, a, o),
+        Kind::Native(f) => native_closure(f, w.args, o),
         Kind::Det(n) => det_closure(n as usize, a, o),
         Kind::Trace(n) => {
             let n = n as usize;
@@ -938,6 +943,28 @@ fn mat_mat_closure(r: usize, k: usize, c: usize, a: usize, b: usize, o: usize) -
             c,
             out,
         );
+        Ok(())
+    })
+}
+
+/// A native primitive: its output and scratch in one split, its arguments around it.
+fn native_closure(f: NativeFn, args: &[usize], o: usize) -> Closure {
+    let n = super::native::out_len(f);
+    let total = n + super::native::scratch_len(f);
+    let inputs: Vec<In> = super::native::arg_lens(f)
+        .iter()
+        .zip(args)
+        .map(|(len, arg)| input(*arg, *len, o, total))
+        .collect();
+    Box::new(move |s| {
+        let (before, out, after) = split_out(s, o, total);
+        let (out, scratch) = out.split_at_mut(n);
+        // At most five arguments (the primitives' documented lists): no allocation.
+        let mut views: [&[f64]; 5] = [&[]; 5];
+        for (view_slot, i) in views.iter_mut().zip(&inputs) {
+            *view_slot = view(before, after, *i);
+        }
+        super::native::eval(f, &views[..inputs.len()], out, scratch);
         Ok(())
     })
 }

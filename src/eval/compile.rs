@@ -732,6 +732,22 @@ impl<'m> Lowerer<'m> {
             }
             FlatExpr::If(c, a, b) => self.conditional(c, a, b),
             FlatExpr::Call(builtin, args) => self.call(*builtin, args),
+            FlatExpr::Native(f, args) => {
+                let lens = super::native::arg_lens(*f);
+                let mut vals = Vec::with_capacity(args.len());
+                for (arg, len) in args.iter().zip(&lens) {
+                    let val = self.lower(arg)?;
+                    if val.len() != *len {
+                        return self.err(format!("a native argument of {} elements", val.len()));
+                    }
+                    vals.push(val);
+                }
+                if vals.len() != lens.len() {
+                    return self.err(format!("{f:?} with {} arguments", vals.len()));
+                }
+                let n = super::native::out_len(*f) as u32;
+                self.make(Kind::Native(*f), vals, Shape::Vector(n))
+            }
             FlatExpr::Element(a, k) => {
                 let a = self.lower(a)?;
                 self.part(a, *k as usize, Shape::Scalar)

@@ -18,6 +18,7 @@
 mod closures;
 pub mod compile;
 pub mod kernels;
+pub mod native;
 pub mod tree;
 
 #[cfg(test)]
@@ -134,7 +135,7 @@ pub(crate) fn reads(expr: &FlatExpr, out: &mut Vec<Range<usize>>) {
             reads(a, out);
             reads(b, out);
         }
-        FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) => {
+        FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
             for arg in args {
                 reads(arg, out);
             }

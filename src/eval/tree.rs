@@ -287,6 +287,29 @@ fn eval(expr: &FlatExpr, slots: &[f64], t: f64) -> Eval<Value> {
             }
             Ok(Value { v, shape: *shape })
         }
+        FlatExpr::Native(f, args) => {
+            let lens = super::native::arg_lens(*f);
+            let mut values = Vec::with_capacity(args.len());
+            for (arg, len) in args.iter().zip(&lens) {
+                let value = eval(arg, slots, t)?;
+                if value.v.len() != *len {
+                    return internal(format!("a native argument of {} elements", value.v.len()));
+                }
+                values.push(value.v);
+            }
+            if values.len() != lens.len() {
+                return internal(format!("{f:?} with {} arguments", values.len()));
+            }
+            let views: Vec<&[f64]> = values.iter().map(Vec::as_slice).collect();
+            let n = super::native::out_len(*f);
+            let mut v = vec![0.0; n];
+            let mut scratch = vec![0.0; super::native::scratch_len(*f)];
+            super::native::eval(*f, &views, &mut v, &mut scratch);
+            Ok(Value {
+                v,
+                shape: Shape::Vector(n as u32),
+            })
+        }
     }
 }
 

@@ -5,3 +5,8 @@ mod docs;
 mod fixtures;
 mod robustness;
 mod run;
+mod stdlib_ag;
+mod stdlib_atm;
+mod stdlib_docs;
+mod stdlib_grv;
+mod stdlib_harness;
