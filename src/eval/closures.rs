@@ -956,6 +956,7 @@ fn native_closure(f: NativeFn, args: &[usize], o: usize) -> Closure {
         .zip(args)
         .map(|(len, arg)| input(*arg, *len, o, total))
         .collect();
+    let tables = super::native::tables(f);
     Box::new(move |s| {
         let (before, out, after) = split_out(s, o, total);
         let (out, scratch) = out.split_at_mut(n);
@@ -964,7 +965,7 @@ fn native_closure(f: NativeFn, args: &[usize], o: usize) -> Closure {
         for (view_slot, i) in views.iter_mut().zip(&inputs) {
             *view_slot = view(before, after, *i);
         }
-        super::native::eval(f, &views[..inputs.len()], out, scratch);
+        super::native::eval(f, &views[..inputs.len()], out, scratch, &tables);
         Ok(())
     })
 }

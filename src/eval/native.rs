@@ -37,21 +37,40 @@ pub fn scratch_len(f: NativeFn) -> usize {
     }
 }
 
+/// Constant tables of a primitive, computed once when the model is built (the compiled
+/// evaluator keeps them; the oracle recomputes them, with the same bits).
+pub fn tables(f: NativeFn) -> Vec<f64> {
+    match f {
+        NativeFn::GravityHarmonics { degree, .. } => {
+            // The recursion's factors (2n-1)/(n-m) and (n+m-1)/(n-m), so that no division
+            // is left in the loop.
+            let top = degree as usize + 1;
+            let size = tri(top + 1, 0);
+            let mut t = vec![0.0; 2 * size];
+            for n in 0..=top {
+                for m in 0..n {
+                    t[tri(n, m)] = (2 * n - 1) as f64 / (n - m) as f64;
+                    t[size + tri(n, m)] = (n + m - 1) as f64 / (n - m) as f64;
+                }
+            }
+            t
+        }
+    }
+}
+
 /// Run a primitive: `args` as [`arg_lens`] says, `out` of [`out_len`], `scratch` of at
-/// least [`scratch_len`].
-pub fn eval(f: NativeFn, args: &[&[f64]], out: &mut [f64], scratch: &mut [f64]) {
+/// least [`scratch_len`], `tables` from [`tables`].
+pub fn eval(f: NativeFn, args: &[&[f64]], out: &mut [f64], scratch: &mut [f64], tables: &[f64]) {
     match f {
         NativeFn::GravityHarmonics { degree, order, .. } => {
             let r = [args[0][0], args[0][1], args[0][2]];
             let g = gravity_harmonics(
                 r,
-                args[1][0],
-                args[2][0],
-                degree as usize,
-                order as usize,
-                args[3],
-                args[4],
+                [args[1][0], args[2][0]],
+                [degree as usize, order as usize],
+                [args[3], args[4]],
                 scratch,
+                tables,
             );
             out[..3].copy_from_slice(&g);
         }
@@ -66,24 +85,20 @@ pub fn eval(f: NativeFn, args: &[&[f64]], out: &mut [f64], scratch: &mut [f64]) 
 /// (cos mλ + i sin mλ)` in Cartesian coordinates (Montenbruck & Gill, *Satellite Orbits*,
 /// 2000, §3.2.4): no angle, no division by cos φ, so it is finite and smooth at the poles.
 /// The accelerations follow from `V, W` of degree n + 1 (M&G eq. 3.33).
-#[expect(
-    clippy::too_many_arguments,
-    reason = "the primitive's documented argument list"
-)]
+/// `[gm, re]`, `[degree, order]`, `[c, s]`; `tables` from [`tables`] for this degree.
 pub fn gravity_harmonics(
     r: [f64; 3],
-    gm: f64,
-    re: f64,
-    degree: usize,
-    order: usize,
-    c: &[f64],
-    s: &[f64],
+    [gm, re]: [f64; 2],
+    [degree, order]: [usize; 2],
+    [c, s]: [&[f64]; 2],
     scratch: &mut [f64],
+    tables: &[f64],
 ) -> [f64; 3] {
     let top = degree + 1;
     let size = tri(top + 1, 0);
     let (v, rest) = scratch.split_at_mut(size);
     let w = &mut rest[..size];
+    let (fa, fb) = tables.split_at(size);
     let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
     let rho = re * re / r2;
     let (x0, y0, z0) = (re * r[0] / r2, re * r[1] / r2, re * r[2] / r2);
@@ -104,8 +119,7 @@ pub fn gravity_harmonics(
             w[tri(m + 1, m)] = k * z0 * w[tri(m, m)];
         }
         for n in m + 2..=top {
-            let a = (2 * n - 1) as f64 / (n - m) as f64;
-            let b = (n + m - 1) as f64 / (n - m) as f64;
+            let (a, b) = (fa[tri(n, m)], fb[tri(n, m)]);
             v[tri(n, m)] = a * z0 * v[tri(n - 1, m)] - b * rho * v[tri(n - 2, m)];
             w[tri(n, m)] = a * z0 * w[tri(n - 1, m)] - b * rho * w[tri(n - 2, m)];
         }

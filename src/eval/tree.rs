@@ -304,7 +304,8 @@ fn eval(expr: &FlatExpr, slots: &[f64], t: f64) -> Eval<Value> {
             let n = super::native::out_len(*f);
             let mut v = vec![0.0; n];
             let mut scratch = vec![0.0; super::native::scratch_len(*f)];
-            super::native::eval(*f, &views, &mut v, &mut scratch);
+            let tables = super::native::tables(*f);
+            super::native::eval(*f, &views, &mut v, &mut scratch, &tables);
             Ok(Value {
                 v,
                 shape: Shape::Vector(n as u32),
