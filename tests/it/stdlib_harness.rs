@@ -116,11 +116,10 @@ pub fn literal(values: &[f64]) -> String {
     format!("[{}]", cells.join(", "))
 }
 
-/// A number as the language reads it (a digit on both sides of a point, an exponent allowed).
+/// A number as the language reads it: `1e0`, `-2.5e-3` (a digit on both sides of any
+/// point), reading back to the same f64.
 pub fn format_exact(v: f64) -> String {
-    let text = format!("{v:e}");
-    // `1e0`, `-2.5e-3`: valid .blk numbers that read back to the same f64.
-    text
+    format!("{v:e}")
 }
 
 /// A reference CSV from `tests/fixtures/stdlib/` (copies of the project's reference data).
