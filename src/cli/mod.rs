@@ -82,6 +82,14 @@ enum Command {
         #[arg(long = "set", value_name = "PATH=VALUE")]
         sets: Vec<String>,
     },
+    /// List the standard library: every module, or one, with one block per line.
+    Lib {
+        /// Only this module (`ag`, `atm`, `grv`, …).
+        library: Option<String>,
+        /// Print the Markdown reference instead (`docs/stdlib.md`).
+        #[arg(long)]
+        markdown: bool,
+    },
     /// Print the long explanation of a diagnostic code (e.g. `blk explain U001`).
     Explain {
         /// The code.
@@ -140,6 +148,7 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Check { files, format } => check(&files, format),
         Command::Explain { code } => explain(&code),
+        Command::Lib { library, markdown } => lib(library.as_deref(), markdown),
         Command::Run {
             file,
             sim,
@@ -170,6 +179,29 @@ pub fn main() -> ExitCode {
             output: output.as_deref(),
             sets: &sets,
         }),
+    }
+}
+
+fn lib(library: Option<&str>, markdown: bool) -> ExitCode {
+    use crate::resolve::stdlib;
+    if markdown {
+        print!("{}", stdlib::markdown());
+        return ExitCode::SUCCESS;
+    }
+    match stdlib::listing(library) {
+        Some(text) => {
+            print!("{text}");
+            ExitCode::SUCCESS
+        }
+        None => {
+            let names: Vec<&str> = stdlib::module_names().collect();
+            eprintln!(
+                "error: no library `{}`; the libraries are {}",
+                library.unwrap_or(""),
+                names.join(", ")
+            );
+            ExitCode::from(2)
+        }
     }
 }
 

@@ -485,11 +485,10 @@ impl Lowering<'_> {
             ));
             return id;
         }
-        if block.native && super::native::primitive(block).is_err() {
-            let message = match super::native::primitive(block) {
-                Err(message) => message,
-                Ok(_) => String::new(),
-            };
+        if block.native
+            && !super::native_fn::known(&block.name.name)
+            && let Err(message) = super::native::primitive(block)
+        {
             self.diagnostics.push(
                 Diagnostic::new(
                     Code::NativeBody,
@@ -773,6 +772,9 @@ impl Lowering<'_> {
                     _ => {}
                 }
                 signals.push(signal);
+            }
+            if block.native && super::native_fn::known(&block.name.name) {
+                self.native_equations(node, &mut equations);
             }
             for equation in &block.equations {
                 let Some(expr) = self.expr(&equation.value, node) else {
@@ -1164,6 +1166,57 @@ impl Lowering<'_> {
         updates
     }
 
+    /// The equations of a native instance's outputs (`super::native`); a param or size the
+    /// primitive cannot take is reported at the block's name.
+    fn native_equations(&mut self, node: usize, equations: &mut Vec<FlatEquation>) {
+        let block = self.program.block(self.nodes[node].block);
+        let local_named = |name: &str, kind: LocalKind| {
+            block
+                .locals
+                .iter()
+                .position(|local| local.kind == kind && local.name.name == name)
+        };
+        let params = &self.nodes[node].params;
+        let slots = &self.nodes[node].slots;
+        let param = |name: &str| match params.get(local_named(name, LocalKind::Param)?)? {
+            Some(FlatExpr::Const(values, _)) => Some(values.clone()),
+            _ => None,
+        };
+        let input = |name: &str| {
+            slots
+                .get(local_named(name, LocalKind::Input)?)
+                .copied()
+                .flatten()
+                .map(FlatExpr::Slots)
+        };
+        match super::native_fn::lower(&block.name.name, &param, &input) {
+            Ok(outputs) => {
+                for (name, expr) in outputs {
+                    let Some(index) = local_named(name, LocalKind::Output) else {
+                        continue;
+                    };
+                    if let Some(target) = slots[index] {
+                        equations.push(FlatEquation {
+                            target,
+                            expr,
+                            origin: Origin {
+                                instance: self.nodes[node].path.clone(),
+                                what: name.to_string(),
+                                span: block.locals[index].span,
+                            },
+                        });
+                    }
+                }
+            }
+            Err(message) => self.diagnostics.push(Diagnostic::new(
+                Code::NativeBody,
+                format!("native block `{}`: {message}", block.name.name),
+                block.name.span,
+                "this primitive",
+            )),
+        }
+    }
+
     fn index_value(&self, index: &Expr, node: usize) -> Option<usize> {
         let values = self.param_values(node);
         let env = ConstEnv {
@@ -1378,6 +1431,18 @@ impl Lowering<'_> {
                 rows.first().map(Vec::len).unwrap_or(0) as u32,
             )),
             ExprKind::Vector(elements) => Some(Shape::Vector(elements.len() as u32)),
+            // A constant vector (`TABLE[2]`): its length, from its value.
+            ExprKind::Const(_) => match consteval::eval(
+                expr,
+                ConstEnv {
+                    program: self.program,
+                    block: None,
+                    locals: None,
+                },
+            )? {
+                Value::Vector(values) => Some(Shape::Vector(values.len() as u32)),
+                Value::Scalar(_) | Value::Bool(_) => Some(Shape::Scalar),
+            },
             _ => None,
         }
     }
@@ -1622,7 +1687,9 @@ fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
                 stack.push(b);
                 stack.push(c);
             }
-            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) => stack.extend(args),
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args)
+            }
         }
     }
 }

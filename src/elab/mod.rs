@@ -10,6 +10,7 @@ pub mod dispersion;
 pub mod flat;
 mod lower;
 pub mod native;
+mod native_fn;
 
 pub use dispersion::{DispersionPlan, dispersion};
 pub use lower::{
