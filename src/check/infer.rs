@@ -63,6 +63,9 @@ pub struct BlockTypes {
     pub locals: Vec<Option<Ty>>,
     /// Per instance, the unit each of the child's unit parameters was given.
     pub instance_units: Vec<Vec<UnitTerm>>,
+    /// The shape of every indexed expression (`base` of `base[i]`) by its span, so that
+    /// elaboration can index any value, not only a named one.
+    pub index_shapes: HashMap<Span, Shape>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -95,6 +98,8 @@ pub struct BlockChecker<'c> {
     operand_labels: bool,
     /// Lets are being typed in dependency order: never recurse into a pending one.
     lets_typed: bool,
+    /// The shape of every indexed value (`base` of `base[i]`), by the base's span.
+    index_shapes: HashMap<Span, Shape>,
 }
 
 impl<'c> BlockChecker<'c> {
@@ -146,6 +151,7 @@ impl<'c> BlockChecker<'c> {
             study: None,
             operand_labels: false,
             lets_typed: false,
+            index_shapes: HashMap::new(),
         };
         if let Some(id) = block_id {
             for index in 0..instance_count {
@@ -318,6 +324,7 @@ impl<'c> BlockChecker<'c> {
         BlockTypes {
             locals,
             instance_units,
+            index_shapes: std::mem::take(&mut self.index_shapes),
         }
     }
 
@@ -995,6 +1002,7 @@ impl<'c> BlockChecker<'c> {
 
     fn index(&mut self, base: &Expr, indices: &[Expr]) -> Option<Ty> {
         let base_ty = self.infer(base)?;
+        self.index_shapes.insert(base.span, base_ty.shape);
         self.index_of(base_ty, base.span, indices)
     }
 

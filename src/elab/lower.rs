@@ -749,7 +749,7 @@ impl Lowering<'_> {
                     LocalKind::State => {
                         states.push(signal.clone());
                         if let Some(value) = &local.value
-                            && let Some(expr) = self.expr(value, node)
+                            && let Some(expr) = self.required(value, node)
                         {
                             initial.push(FlatEquation {
                                 target: slots,
@@ -760,7 +760,7 @@ impl Lowering<'_> {
                     }
                     LocalKind::Let => {
                         if let Some(value) = &local.value
-                            && let Some(expr) = self.expr(value, node)
+                            && let Some(expr) = self.required(value, node)
                         {
                             equations.push(FlatEquation {
                                 target: slots,
@@ -777,7 +777,7 @@ impl Lowering<'_> {
                 self.native_equations(node, &mut equations);
             }
             for equation in &block.equations {
-                let Some(expr) = self.expr(&equation.value, node) else {
+                let Some(expr) = self.required(&equation.value, node) else {
                     continue;
                 };
                 match &equation.target {
@@ -875,7 +875,7 @@ impl Lowering<'_> {
                         {
                             continue;
                         }
-                        let Some(expr) = self.expr(&arg.value, node) else {
+                        let Some(expr) = self.required(&arg.value, node) else {
                             continue;
                         };
                         if let Some(slots) = self.nodes[*child].slots[target.index()] {
@@ -920,7 +920,7 @@ impl Lowering<'_> {
                     None => local
                         .value
                         .as_ref()
-                        .and_then(|default| self.expr(default, node)),
+                        .and_then(|default| self.required(default, node)),
                 };
                 if let Some(expr) = expr {
                     equations.push(FlatEquation {
@@ -1239,6 +1239,27 @@ impl Lowering<'_> {
         self.ty(self.nodes[node].block, local).map(|ty| ty.shape)
     }
 
+    /// Lower an expression that must have a flat form; when it has none (a case the
+    /// elaborator does not cover), report E009 rather than leave its slots at zero.
+    fn required(&mut self, expr: &Expr, node: usize) -> Option<FlatExpr> {
+        let lowered = self.expr(expr, node);
+        if lowered.is_none() {
+            self.diagnostics.push(
+                Diagnostic::new(
+                    Code::Unelaborated,
+                    format!(
+                        "blk cannot elaborate this expression in `{}`",
+                        self.nodes[node].path
+                    ),
+                    expr.span,
+                    "no flat form",
+                )
+                .with_help("this is a limitation of blk, not an error in the model: please report it; rewriting the expression with a `let` may avoid it"),
+            );
+        }
+        lowered
+    }
+
     /// Lower an expression of a node's block.
     fn expr(&mut self, expr: &Expr, node: usize) -> Option<FlatExpr> {
         let block_id = self.nodes[node].block;
@@ -1309,7 +1330,14 @@ impl Lowering<'_> {
                 FlatExpr::Element(Box::new(self.expr(base, node)?), offset)
             }
             ExprKind::Index { base, indices } => {
-                let shape = self.shape_of(base, node)?;
+                let shape = self.shape_of(base, node).or_else(|| {
+                    self.checked
+                        .block_types
+                        .get(block_id.index())?
+                        .index_shapes
+                        .get(&base.span)
+                        .copied()
+                })?;
                 let values: Vec<usize> = indices
                     .iter()
                     .map(|index| self.index_value(index, node))

@@ -123,6 +123,9 @@ const UNREACHABLE_FROM_FIXTURES: &[&str] = &[
     // Needs a file over 64 MiB: tests/it/robustness.rs.
     "P010", // A run-time fault, not a check: tests/it/run.rs.
     "S101",
+    // An elaboration limitation (no checked model should produce it): every example and
+    // test model runs without it.
+    "E009",
 ];
 
 fn relative_path(path: &Path) -> std::path::PathBuf {

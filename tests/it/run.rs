@@ -335,3 +335,24 @@ fn constellation_satellites_follow_their_own_orbits_independently() {
         let _ = std::fs::remove_dir_all(path.parent().expect("temp dir"));
     }
 }
+
+#[test]
+fn computed_values_can_be_indexed() {
+    // Indexing a call's result, a sum or a scaled matrix once left the slot at zero.
+    let out = std::env::temp_dir().join(format!("blk-indexing-{}.csv", std::process::id()));
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_blk"))
+        .args(["run", "tests/models/indexing.blk", "-o"])
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("blk runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = std::fs::read_to_string(&out).expect("written");
+    let last = text.lines().last().expect("rows");
+    assert_eq!(last, "1,1,9,6,6,8");
+    let _ = std::fs::remove_file(&out);
+}
