@@ -981,6 +981,16 @@ impl UnitParser<'_, '_> {
                 if is_keyword(text) {
                     return None;
                 }
+                // `1 s * qmul(a, b)`, `2 m * body.pos`, `3 m * v[2]`: a call, a field or an
+                // index, not a unit factor.
+                if !self.in_type
+                    && matches!(
+                        self.peek(1).map(|next| next.kind),
+                        Some(Ok(Raw::LParen | Raw::Dot | Raw::LBracket))
+                    )
+                {
+                    return None;
+                }
                 self.shaper.position += 1;
                 let name = Ident {
                     name: text.to_string(),
