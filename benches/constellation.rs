@@ -9,9 +9,11 @@
 //! of blk takes a while). `cargo bench --bench constellation -- --t-final 8640` runs a
 //! tenth of a day instead; `--max-n 1000` stops earlier.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const DT: f64 = 10.0;
 
@@ -82,14 +84,20 @@ fn main() {
         };
         let (mut blk_best, mut native_best) = (Duration::MAX, Duration::MAX);
         for _ in 0..rounds {
-            let blk_time = time(Command::new(&blk).arg("run").arg(&path).arg("-o").arg(&csv));
-            let native_time = time(Command::new(&native).args([
+            let blk_time = common::time(
                 "constellation",
-                "--n",
-                &n.to_string(),
-                "--t-final",
-                &t_final.to_string(),
-            ]));
+                Command::new(&blk).arg("run").arg(&path).arg("-o").arg(&csv),
+            );
+            let native_time = common::time(
+                "constellation",
+                Command::new(&native).args([
+                    "constellation",
+                    "--n",
+                    &n.to_string(),
+                    "--t-final",
+                    &t_final.to_string(),
+                ]),
+            );
             blk_best = blk_best.min(blk_time);
             native_best = native_best.min(native_time);
         }
@@ -104,24 +112,4 @@ fn main() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn time(command: &mut Command) -> Duration {
-    let start = Instant::now();
-    let output = command.output();
-    let elapsed = start.elapsed();
-    match output {
-        Ok(output) if output.status.success() => elapsed,
-        Ok(output) => {
-            eprintln!(
-                "constellation: {command:?} failed: {}",
-                String::from_utf8_lossy(&output.stderr)
-            );
-            std::process::exit(1);
-        }
-        Err(error) => {
-            eprintln!("constellation: cannot run {command:?}: {error}");
-            std::process::exit(1);
-        }
-    }
 }

@@ -6,9 +6,11 @@
 //! `cargo bench --bench montecarlo` (builds both in release first). `BLK_MC_RUNS=200`
 //! shortens it.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const ROUNDS: usize = 2;
 
@@ -30,22 +32,26 @@ fn main() {
     let mut times: [Vec<Duration>; 4] = Default::default();
     for _ in 0..ROUNDS {
         for (slot, jobs) in [(0, "1"), (1, "2")] {
-            times[slot].push(time(
+            times[slot].push(common::time(
+                "montecarlo",
                 Command::new(&blk)
                     .arg("mc")
                     .arg(&model)
                     .args(["--runs", &runs, "--jobs", jobs, "-o"])
                     .arg(&table),
             ));
-            times[slot + 2].push(time(Command::new(&native).args([
+            times[slot + 2].push(common::time(
                 "montecarlo",
-                "--runs",
-                &runs,
-                "--jobs",
-                jobs,
-                "--t-final",
-                "10",
-            ])));
+                Command::new(&native).args([
+                    "montecarlo",
+                    "--runs",
+                    &runs,
+                    "--jobs",
+                    jobs,
+                    "--t-final",
+                    "10",
+                ]),
+            ));
         }
     }
     let _ = std::fs::remove_file(&table);
@@ -69,24 +75,4 @@ fn main() {
         best[2] / best[3],
         best[1] / best[3]
     );
-}
-
-fn time(command: &mut Command) -> Duration {
-    let start = Instant::now();
-    let output = command.output();
-    let elapsed = start.elapsed();
-    match output {
-        Ok(output) if output.status.success() => elapsed,
-        Ok(output) => {
-            eprintln!(
-                "montecarlo: {command:?} failed: {}",
-                String::from_utf8_lossy(&output.stderr)
-            );
-            std::process::exit(1);
-        }
-        Err(error) => {
-            eprintln!("montecarlo: cannot run {command:?}: {error}");
-            std::process::exit(1);
-        }
-    }
 }

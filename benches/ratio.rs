@@ -10,9 +10,11 @@
 //! and the 1 s variant of each, whose difference over 1 000 is the instructions per step
 //! without start-up.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const ROUNDS: usize = 15;
 const STEPS: f64 = 60_000.0;
@@ -53,10 +55,10 @@ fn main() {
     let (mut blk_times, mut native_times) = (Vec::new(), Vec::new());
     let (mut blk_start, mut native_start) = (Vec::new(), Vec::new());
     for _ in 0..ROUNDS {
-        blk_times.push(time(&mut blk_run(&model)));
-        native_times.push(time(&mut native_run("60")));
-        blk_start.push(time(&mut blk_run(&one_step)));
-        native_start.push(time(&mut native_run("0.001")));
+        blk_times.push(common::time("ratio", &mut blk_run(&model)));
+        native_times.push(common::time("ratio", &mut native_run("60")));
+        blk_start.push(common::time("ratio", &mut blk_run(&one_step)));
+        native_start.push(common::time("ratio", &mut native_run("0.001")));
     }
     for times in [
         &mut blk_times,
@@ -147,26 +149,6 @@ fn variant(model: &Path, dir: &Path, stop: &str) -> PathBuf {
         std::process::exit(2);
     }
     path
-}
-
-fn time(command: &mut Command) -> Duration {
-    let start = Instant::now();
-    let output = command.output();
-    let elapsed = start.elapsed();
-    match output {
-        Ok(output) if output.status.success() => elapsed,
-        Ok(output) => {
-            eprintln!(
-                "ratio: {command:?} failed: {}",
-                String::from_utf8_lossy(&output.stderr)
-            );
-            std::process::exit(1);
-        }
-        Err(error) => {
-            eprintln!("ratio: cannot run {command:?}: {error}");
-            std::process::exit(1);
-        }
-    }
 }
 
 /// Instructions of a whole process under callgrind, or `None` without valgrind.

@@ -2,25 +2,13 @@
 //! at 1 ms: the global error is O(dt⁴), far below the 1e-10 tolerance), and their
 //! coefficient errors.
 
-use std::process::Command;
-
-fn blk(args: &[&str]) -> (i32, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_blk"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("blk runs");
-    (
-        output.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&output.stderr).into_owned(),
-    )
-}
+use crate::support::blk;
 
 #[test]
 fn step_responses_match_the_analytic_ones() {
     let out = std::env::temp_dir().join(format!("blk-filters-{}.csv", std::process::id()));
     let path = out.to_str().unwrap_or_default().to_string();
-    let (code, stderr) = blk(&["run", "tests/models/filters.blk", "-o", &path]);
+    let (code, _, stderr) = blk(&["run", "tests/models/filters.blk", "-o", &path]);
     assert_eq!(code, 0, "{stderr}");
     let text = std::fs::read_to_string(&out).expect("written");
     let (omega, zeta) = (2.0_f64, 0.3_f64);
@@ -64,7 +52,7 @@ fn bad_coefficients_are_reported_before_the_run() {
         "use core::{TransferFunction, StateSpace}\n\nblock Bad {\n    out y: 1\n    out z: 1\n    f = TransferFunction(num = [1, 0], den = [2, 1], u = 1)\n    g = StateSpace(a = [1, 2, 3], b = [1, 1], c = [1, 1], u = 1)\n    y = f.y\n    z = g.y\n}\n\nsim bad {\n    model = Bad()\n    solver = rk4(dt = 1 ms)\n    stop = 1 s\n}\n",
     )
     .expect("write");
-    let (code, stderr) = blk(&["run", model.to_str().unwrap_or_default(), "-o", "/dev/null"]);
+    let (code, _, stderr) = blk(&["run", model.to_str().unwrap_or_default(), "-o", "/dev/null"]);
     assert_eq!(code, 1, "{stderr}");
     assert!(
         stderr.contains("`model.f` (TransferFunction) must be strictly proper")

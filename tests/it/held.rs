@@ -2,18 +2,8 @@
 //! sample instants, noise has the statistics it declares, and draws are reproducible and
 //! independent per run.
 
+use crate::support::blk;
 use std::path::PathBuf;
-use std::process::Command;
-
-fn blk(args: &[&str]) -> (i32, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_blk"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("blk runs");
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    (output.status.code().unwrap_or(-1), stderr)
-}
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("blk-held-{}", std::process::id()));
@@ -37,7 +27,7 @@ fn rows(text: &str) -> Vec<Vec<f64>> {
 #[test]
 fn a_zero_order_hold_switches_exactly_at_whole_seconds() {
     let out = temp("sampled.csv");
-    let (code, stderr) = blk(&[
+    let (code, _, stderr) = blk(&[
         "run",
         "tests/models/held.blk",
         "--sim",
@@ -65,7 +55,7 @@ fn a_zero_order_hold_switches_exactly_at_whole_seconds() {
 fn noise_has_the_declared_statistics_and_is_reproducible() {
     let out = temp("noisy.csv");
     let path = out.to_str().unwrap_or_default().to_string();
-    let (code, stderr) = blk(&[
+    let (code, _, stderr) = blk(&[
         "run",
         "tests/models/held.blk",
         "--sim",
@@ -75,7 +65,7 @@ fn noise_has_the_declared_statistics_and_is_reproducible() {
     ]);
     assert_eq!(code, 0, "{stderr}");
     let first = std::fs::read(&out).expect("written");
-    let (code, stderr) = blk(&[
+    let (code, _, stderr) = blk(&[
         "run",
         "tests/models/held.blk",
         "--sim",
@@ -137,7 +127,7 @@ fn each_dispersion_run_draws_its_own_noise_whatever_the_jobs() {
     let one = temp("noises1.csv");
     let two = temp("noises2.csv");
     for (file, jobs) in [(&one, "1"), (&two, "2")] {
-        let (code, stderr) = blk(&[
+        let (code, _, stderr) = blk(&[
             "mc",
             "tests/models/held.blk",
             "--jobs",

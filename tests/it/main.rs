@@ -13,4 +13,5 @@ mod stdlib_atm;
 mod stdlib_docs;
 mod stdlib_grv;
 mod stdlib_harness;
+mod support;
 mod table;
