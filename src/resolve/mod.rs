@@ -9,6 +9,7 @@ mod builtins;
 pub mod hir;
 mod load;
 mod lower;
+pub mod query;
 pub mod stdlib;
 
 pub use builtins::Builtin;
