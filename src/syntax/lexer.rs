@@ -179,7 +179,7 @@ pub struct NumberLit {
 pub struct Lexed {
     /// Tokens with byte offsets.
     pub tokens: Vec<(usize, Tok, usize)>,
-    /// Every comment, for the formatter.
+    /// Every comment (`//`, `/* */`, `///` and `//!`), for the formatter.
     pub comments: Vec<Span>,
     /// `//!` lines before the first item.
     pub module_doc: Doc,
@@ -187,7 +187,8 @@ pub struct Lexed {
     pub diagnostics: Vec<Diagnostic>,
 }
 
-const KEYWORDS: &[&str] = &[
+/// The words the grammar reserves (editors complete them).
+pub const KEYWORDS: &[&str] = &[
     "use",
     "const",
     "block",
@@ -284,6 +285,16 @@ pub fn lex(file: FileId, text: &str) -> Lexed {
         match kind {
             Ok(Raw::LineComment) | Ok(Raw::BlockComment) => {
                 comments.push(Span::new(file, range.start, range.end))
+            }
+            // Doc lines are both: documentation for the grammar and text the formatter
+            // keeps (even where they document nothing and the grammar never sees them).
+            Ok(Raw::DocInner) | Ok(Raw::DocOuter) => {
+                comments.push(Span::new(file, range.start, range.end));
+                raw_tokens.push(RawToken {
+                    kind,
+                    start: range.start,
+                    end: range.end,
+                });
             }
             _ => raw_tokens.push(RawToken {
                 kind,

@@ -6,6 +6,7 @@
 //! file. This module knows nothing of names, types or files on disk.
 
 pub mod ast;
+pub mod format;
 pub mod lexer;
 mod parser;
 
