@@ -11,6 +11,7 @@ pub mod cli;
 pub mod elab;
 pub mod eval;
 pub mod front;
+pub mod lsp;
 pub mod output;
 pub mod resolve;
 pub mod solve;

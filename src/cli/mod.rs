@@ -4,6 +4,7 @@
 //! (or JSON on stdout), exit code 0 (clean or warnings), 1 (errors in the model), 2 (usage).
 //! This is the terminal edge: the only place besides `lsp` that renders diagnostics.
 
+mod fmt;
 mod render;
 mod run;
 
@@ -56,6 +57,17 @@ enum Command {
     Explain {
         /// The code.
         code: String,
+    },
+    /// Serve the Language Server Protocol on stdin and stdout (for editors).
+    Lsp,
+    /// Format .blk files in place (or, with --check, only say which would change).
+    Fmt {
+        /// Files to format.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Change nothing; exit 1 if a file is not formatted.
+        #[arg(long)]
+        check: bool,
     },
 }
 
@@ -110,6 +122,8 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Check { files, format } => check(&files, format),
         Command::Explain { code } => explain(&code),
+        Command::Lsp => crate::lsp::run_stdio(),
+        Command::Fmt { files, check } => fmt::fmt(&files, check),
         Command::Run {
             file,
             sim,

@@ -3,5 +3,7 @@ mod cli;
 mod corpus;
 mod docs;
 mod fixtures;
+mod lsp;
+mod lsp_format;
 mod robustness;
 mod run;
