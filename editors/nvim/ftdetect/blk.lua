@@ -1,0 +1,2 @@
+-- Files ending in .blk are blk models.
+vim.filetype.add({ extension = { blk = "blk" } })
