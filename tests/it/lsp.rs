@@ -798,3 +798,89 @@ fn definition_into_the_stdlib_serves_a_read_only_copy() {
         assert!(copy.lines().nth(line).is_some_and(|text| text.contains("block Lag")));
     });
 }
+
+/// Many random edits (brackets, newlines, non-ASCII, positions past the end) and requests
+/// at random places: every request is answered, none by a panic, and the last version's
+/// diagnostics arrive.
+#[test]
+fn random_edits_never_break_the_server() {
+    const FRAGMENTS: &[&str] = &[
+        "",
+        "µ",
+        "Ω",
+        "é",
+        "{",
+        "}",
+        "(",
+        ")",
+        "[",
+        "\n",
+        "let x = ",
+        "1 s",
+        " + ",
+        ".",
+        "Lag(",
+        "block B {\n",
+        "//",
+        "/*",
+        "\"",
+        "𝛼",
+        "use core::Lag\n",
+        "=",
+    ];
+    const REQUESTS: &[&str] = &[
+        "textDocument/hover",
+        "textDocument/completion",
+        "textDocument/signatureHelp",
+        "textDocument/definition",
+        "textDocument/references",
+    ];
+    let mut seed: u64 = 0x5eed;
+    let mut next = move |bound: usize| {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 33) as usize) % bound.max(1)
+    };
+    runtime().block_on(async {
+        let mut client = TestClient::start().await;
+        let uri = "file:///nonexistent/random.blk";
+        let text = std::fs::read_to_string(fixture_dir().join("hover_units.blk")).expect("fixture");
+        client.open(uri, &text).await;
+        client.diagnostics(uri, 1).await;
+        let last = 300;
+        for version in 2..=last {
+            let start = json!({ "line": next(60), "character": next(40) });
+            let end = json!({ "line": start["line"].as_u64().unwrap_or(0) + next(2) as u64, "character": next(40) });
+            client
+                .notify(
+                    "textDocument/didChange",
+                    json!({ "textDocument": { "uri": uri, "version": version },
+                            "contentChanges": [{ "range": { "start": start, "end": end },
+                                                 "text": FRAGMENTS[next(FRAGMENTS.len())] }] }),
+                )
+                .await;
+            let method = REQUESTS[next(REQUESTS.len())];
+            let mut params = json!({ "textDocument": { "uri": uri },
+                                     "position": { "line": next(60), "character": next(50) } });
+            if method == "textDocument/references" {
+                params["context"] = json!({ "includeDeclaration": true });
+            }
+            let response = client.request(method, params).await;
+            assert!(
+                response.get("result").is_some(),
+                "{method} at version {version}: {response}"
+            );
+        }
+        for method in ["textDocument/documentSymbol", "textDocument/formatting"] {
+            let response = client
+                .request(
+                    method,
+                    json!({ "textDocument": { "uri": uri }, "options": { "tabSize": 4, "insertSpaces": true } }),
+                )
+                .await;
+            assert!(response.get("result").is_some(), "{method}: {response}");
+        }
+        client.diagnostics(uri, last).await;
+    });
+}
