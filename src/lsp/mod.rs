@@ -16,6 +16,7 @@ mod documents;
 pub mod features;
 pub mod position;
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
@@ -223,8 +224,11 @@ fn panic_text(error: tokio::task::JoinError) -> String {
 }
 
 /// Analyse the open documents whenever something changed and publish their diagnostics,
-/// unless another change arrived meanwhile (then the round is dropped and redone).
+/// unless another change arrived meanwhile (then the round is dropped and redone). Files
+/// that are imported but not open get the diagnostics `blk check` reports in them too
+/// (without a version), and an empty list once those are gone.
 async fn diagnostics_worker(client: Client, shared: Arc<Shared>) {
+    let mut published_imports: BTreeMap<String, Uri> = BTreeMap::new();
     loop {
         shared.wake.notified().await;
         let (generation, overlay, open) = {
@@ -236,21 +240,42 @@ async fn diagnostics_worker(client: Client, shared: Arc<Shared>) {
                 .collect();
             (documents.generation, documents.overlay(), open)
         };
+        let open_uris: Vec<String> = open.iter().map(|(uri, _)| uri.clone()).collect();
         let worker_shared = shared.clone();
-        let round = tokio::task::spawn_blocking(move || -> Round {
+        let round = tokio::task::spawn_blocking(move || -> (Round, Imports) {
             std::thread::sleep(worker_shared.analysis_delay);
-            open.iter()
+            let mut imports = Imports::new();
+            let round = open
+                .iter()
                 .filter_map(|(uri_text, document)| {
                     let uri: Uri = uri_text.parse().ok()?;
                     let analysis = Arc::new(documents::analyze(&overlay, uri_text, document));
                     let file = documents::root(&analysis)?;
                     let diagnostics = features::diagnostics(&analysis, &worker_shared.files, file);
+                    for (other, source) in analysis.sources().iter() {
+                        let is_disk_file =
+                            matches!(source.origin, crate::base::SourceOrigin::Path(_));
+                        let Some(other_uri) = worker_shared.files.uri(source) else {
+                            continue;
+                        };
+                        let is_open = open
+                            .iter()
+                            .any(|(open_uri, _)| open_uri == other_uri.as_str());
+                        if other != file && is_disk_file && !is_open {
+                            let found =
+                                features::diagnostics(&analysis, &worker_shared.files, other);
+                            imports
+                                .entry(other_uri.as_str().to_string())
+                                .or_insert((other_uri, found));
+                        }
+                    }
                     Some((uri, document.version, analysis, diagnostics))
                 })
-                .collect()
+                .collect();
+            (round, imports)
         })
         .await;
-        let round = match round {
+        let (round, imports) = match round {
             Ok(round) => round,
             Err(error) => {
                 client
@@ -263,23 +288,47 @@ async fn diagnostics_worker(client: Client, shared: Arc<Shared>) {
             }
         };
         let mut publish = Vec::new();
+        let mut stale = false;
         {
             let mut documents = shared.documents();
             for (uri, version, analysis, diagnostics) in round {
                 if documents.store(uri.as_str(), generation, analysis) {
                     publish.push((uri, version, diagnostics));
                 } else {
+                    stale = true;
                     shared.dropped.fetch_add(1, Ordering::Relaxed);
                 }
             }
+            stale |= documents.generation != generation;
         }
         for (uri, version, diagnostics) in publish {
             client
                 .publish_diagnostics(uri, diagnostics, Some(version))
                 .await;
         }
+        if stale {
+            continue;
+        }
+        let gone: Vec<(String, Uri)> = published_imports
+            .iter()
+            .filter(|(key, _)| !imports.contains_key(*key))
+            // A file opened since has its own diagnostics, published above.
+            .filter(|(key, _)| !open_uris.contains(key))
+            .map(|(key, uri)| (key.clone(), uri.clone()))
+            .collect();
+        for (key, uri) in gone {
+            published_imports.remove(&key);
+            client.publish_diagnostics(uri, Vec::new(), None).await;
+        }
+        for (key, (uri, diagnostics)) in imports {
+            published_imports.insert(key, uri.clone());
+            client.publish_diagnostics(uri, diagnostics, None).await;
+        }
     }
 }
+
+/// Diagnostics of imported files that are not open, by URI text.
+type Imports = BTreeMap<String, (Uri, Vec<Diagnostic>)>;
 
 fn capabilities() -> ServerCapabilities {
     ServerCapabilities {

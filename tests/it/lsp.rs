@@ -884,3 +884,58 @@ fn random_edits_never_break_the_server() {
         client.diagnostics(uri, last).await;
     });
 }
+
+/// An error in an imported file that is not open is published for that file, as
+/// `blk check` reports it; opening the file then gives it its own versioned diagnostics.
+#[test]
+fn diagnostics_of_imported_files_are_published_for_them() {
+    let dir = fixture_dir();
+    let root = dir.join("imports_broken.blk");
+    let imported = dir.join("broken.part.blk");
+    runtime().block_on(async {
+        let mut client = TestClient::start().await;
+        let text = std::fs::read_to_string(&root).expect("fixture");
+        client.open(&uri_of(&root), &text).await;
+        // Published without a version (the file is not open).
+        let diagnostics = client.diagnostics(&uri_of(&imported), -1).await;
+        let codes: Vec<&str> = diagnostics
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|d| d["code"].as_str())
+            .collect();
+        assert_eq!(codes, ["U001"], "{diagnostics}");
+        let text = std::fs::read_to_string(&imported).expect("fixture");
+        client.open(&uri_of(&imported), &text).await;
+        let own = client.diagnostics(&uri_of(&imported), 1).await;
+        assert_eq!(own, diagnostics);
+        // A later round must not clear the now open file's diagnostics.
+        client
+            .notify(
+                "textDocument/didChange",
+                json!({ "textDocument": { "uri": uri_of(&root), "version": 2 },
+                        "contentChanges": [{ "range": { "start": { "line": 0, "character": 0 },
+                                                        "end": { "line": 0, "character": 0 } },
+                                             "text": "// edited\n" }] }),
+            )
+            .await;
+        let mut root_done = false;
+        let mut imported_seen = Vec::new();
+        while !root_done {
+            let message = client.receive().await;
+            if message["method"] != "textDocument/publishDiagnostics" {
+                continue;
+            }
+            if message["params"]["uri"] == uri_of(&root) && message["params"]["version"] == 2 {
+                root_done = true;
+            } else if message["params"]["uri"] == uri_of(&imported) {
+                imported_seen.push(message["params"]["diagnostics"].clone());
+            }
+        }
+        // The imported file's round comes after the root's; read one more of it if any.
+        assert!(
+            imported_seen.iter().all(|seen| seen == &diagnostics),
+            "{imported_seen:?}"
+        );
+    });
+}
