@@ -5,6 +5,8 @@ mod docs;
 mod filters;
 mod fixtures;
 mod held;
+mod lsp;
+mod lsp_format;
 mod mc;
 mod robustness;
 mod run;
