@@ -4,7 +4,7 @@
 //! units; per block the direct-feedthrough summary of its ports) and diagnostics. It never
 //! reads files and never evaluates signals; it folds only constant expressions.
 
-mod builtins;
+pub mod builtins;
 mod constant;
 pub mod consteval;
 pub mod infer;

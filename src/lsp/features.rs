@@ -273,7 +273,10 @@ pub fn hover(analysis: &Analysis, file: FileId, position: Position) -> Option<Ho
             }
             markdown(&code, &doc)
         }
-        Def::Builtin(builtin) => markdown(builtin.name(), "built-in"),
+        Def::Builtin(builtin) => markdown(
+            crate::check::builtins::signature(builtin),
+            &format!("built-in: {}", builtin.doc()),
+        ),
     };
     hover.range = Some(range_in(source, found.span));
     Some(hover)
