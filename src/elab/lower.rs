@@ -956,6 +956,33 @@ impl Lowering<'_> {
         }
     }
 
+    /// A native instance's param by name, as numbers (a folded constant, or literal rows).
+    fn native_param(&self, node: usize, name: &str) -> Option<Vec<f64>> {
+        let node = &self.nodes[node];
+        let index = self
+            .program
+            .block(node.block)
+            .locals
+            .iter()
+            .position(|local| local.kind == LocalKind::Param && local.name.name == name)?;
+        constant_values(node.params.get(index)?.as_ref()?)
+    }
+
+    /// A native instance's port slots by name.
+    fn native_port(&self, node: usize, name: &str) -> Option<SlotRange> {
+        let node = &self.nodes[node];
+        let index = self
+            .program
+            .block(node.block)
+            .locals
+            .iter()
+            .position(|local| {
+                matches!(local.kind, LocalKind::Input | LocalKind::Output)
+                    && local.name.name == name
+            })?;
+        *node.slots.get(index)?
+    }
+
     /// The linear filter of a transfer-function or state-space primitive node (a
     /// diagnostic when its coefficients do not describe one).
     fn linear_filter(&mut self, node: usize) -> Option<super::native::LinearFilter> {
@@ -965,16 +992,8 @@ impl Lowering<'_> {
             Ok(kind) if block.native => kind,
             _ => return None,
         };
-        let coefficients = |name: &str| -> Vec<f64> {
-            let index = block
-                .locals
-                .iter()
-                .position(|local| local.name.name == name);
-            index
-                .and_then(|index| self.nodes[node].params.get(index)?.as_ref())
-                .and_then(constant_values)
-                .unwrap_or_default()
-        };
+        let coefficients =
+            |name: &str| -> Vec<f64> { self.native_param(node, name).unwrap_or_default() };
         let (filter, help) = match kind {
             Primitive::TransferFunction | Primitive::ProperTransferFunction => (
                 LinearFilter::from_transfer_function(
@@ -1023,19 +1042,13 @@ impl Lowering<'_> {
         initial: &mut Vec<FlatEquation>,
         states: &mut Vec<FlatSignal>,
     ) {
-        for node in &self.nodes {
+        for (index, node) in self.nodes.iter().enumerate() {
             let Some((filter, slots)) = &node.filter else {
                 continue;
             };
             let block = self.program.block(node.block);
-            let port = |name: &str| {
-                let index = block
-                    .locals
-                    .iter()
-                    .position(|local| local.name.name == name)?;
-                *node.slots.get(index)?
-            };
-            let (Some(u), Some(y)) = (port("u"), port("y")) else {
+            let (Some(u), Some(y)) = (self.native_port(index, "u"), self.native_port(index, "y"))
+            else {
                 continue;
             };
             let origin = |what: &str| Origin {
@@ -1111,7 +1124,7 @@ impl Lowering<'_> {
     /// The held values of the native primitives, in instance order.
     fn discrete_updates(&self) -> Vec<DiscreteUpdate> {
         let mut updates = Vec::new();
-        for node in &self.nodes {
+        for (index, node) in self.nodes.iter().enumerate() {
             let block = self.program.block(node.block);
             if !block.native {
                 continue;
@@ -1119,20 +1132,8 @@ impl Lowering<'_> {
             let Ok(primitive) = super::native::primitive(block) else {
                 continue;
             };
-
-            let local = |name: &str| {
-                block
-                    .locals
-                    .iter()
-                    .position(|local| local.name.name == name)
-            };
-            let param = |name: &str| -> Vec<f64> {
-                match local(name).and_then(|index| node.params.get(index)?.as_ref()) {
-                    Some(FlatExpr::Const(values, _)) => values.clone(),
-                    _ => Vec::new(),
-                }
-            };
-            let slots = |name: &str| local(name).and_then(|index| *node.slots.get(index)?);
+            let param = |name: &str| self.native_param(index, name).unwrap_or_default();
+            let slots = |name: &str| self.native_port(index, name);
             let Some(target) = slots("y") else { continue };
             let kind = match primitive {
                 super::native::Primitive::ZeroOrderHold => match slots("u") {
@@ -1176,20 +1177,11 @@ impl Lowering<'_> {
                 .iter()
                 .position(|local| local.kind == kind && local.name.name == name)
         };
-        let params = &self.nodes[node].params;
+        let param = |name: &str| self.native_param(node, name);
+        let input = |name: &str| self.native_port(node, name).map(FlatExpr::Slots);
+        let lowered = super::native_fn::lower(&block.name.name, &param, &input);
         let slots = &self.nodes[node].slots;
-        let param = |name: &str| match params.get(local_named(name, LocalKind::Param)?)? {
-            Some(FlatExpr::Const(values, _)) => Some(values.clone()),
-            _ => None,
-        };
-        let input = |name: &str| {
-            slots
-                .get(local_named(name, LocalKind::Input)?)
-                .copied()
-                .flatten()
-                .map(FlatExpr::Slots)
-        };
-        match super::native_fn::lower(&block.name.name, &param, &input) {
+        match lowered {
             Ok(outputs) => {
                 for (name, expr) in outputs {
                     let Some(index) = local_named(name, LocalKind::Output) else {

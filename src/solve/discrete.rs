@@ -65,12 +65,16 @@ impl<'p> Held<'p> {
             .min_by(f64::total_cmp)
     }
 
-    /// Whether an update is due at `t` (every step for an update without a period).
+    /// Whether update `index` is due at `t` (every step for one without a period).
+    fn due(&self, index: usize, t: f64) -> bool {
+        let period = self.updates[index].period;
+        period <= 0.0
+            || t >= self.start + self.next[index] as f64 * period - 1e-9 * t.abs().max(1.0)
+    }
+
+    /// Whether an update is due at `t`.
     pub(super) fn is_due(&self, t: f64) -> bool {
-        let tolerance = 1e-9 * t.abs().max(1.0);
-        self.updates.iter().zip(&self.next).any(|(update, k)| {
-            update.period <= 0.0 || t >= self.start + *k as f64 * update.period - tolerance
-        })
+        (0..self.updates.len()).any(|index| self.due(index, t))
     }
 
     /// Apply the updates due at `t` (the end of an accepted step, or the start); true when
@@ -79,11 +83,10 @@ impl<'p> Held<'p> {
         self.pending.clear();
         let tolerance = 1e-9 * t.abs().max(1.0);
         for (index, update) in self.updates.iter().enumerate() {
+            if !self.due(index, t) {
+                continue;
+            }
             if update.period > 0.0 {
-                let due = self.start + self.next[index] as f64 * update.period;
-                if t < due - tolerance {
-                    continue;
-                }
                 // Count every instant reached (one, unless a step passed several).
                 while self.start + self.next[index] as f64 * update.period <= t + tolerance {
                     self.next[index] += 1;
