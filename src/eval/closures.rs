@@ -248,6 +248,72 @@ fn put<const N: usize>(s: &mut [f64], at: usize, v: [f64; N]) {
     s[at..at + N].copy_from_slice(&v);
 }
 
+/// The slot count of a wide slot vector (see [`Mem`]): a power of two.
+pub(super) const WIDE: usize = 1 << 16;
+
+/// Slot memory as the micro-ops of a [`tape`] read and write it, one value at a time (so a
+/// value is read at the width it was written: no store-forwarding stalls, DESIGN §6).
+///
+/// A slice checks every index. A vector of exactly [`WIDE`] slots (what the compiler
+/// allocates for every model that fits) masks the index instead, which the optimizer
+/// proves in bounds: no check and no branch, in safe code. The mask changes nothing for a
+/// valid index, and every index of a tape is valid (checked when the model is compiled),
+/// so both give the same bits.
+pub(super) trait Mem {
+    fn ld(&self, i: usize) -> f64;
+    fn st(&mut self, i: usize, v: f64);
+}
+
+impl Mem for [f64] {
+    #[inline(always)]
+    fn ld(&self, i: usize) -> f64 {
+        self[i]
+    }
+    #[inline(always)]
+    fn st(&mut self, i: usize, v: f64) {
+        self[i] = v;
+    }
+}
+
+impl Mem for [f64; WIDE] {
+    #[inline(always)]
+    fn ld(&self, i: usize) -> f64 {
+        self[i & (WIDE - 1)]
+    }
+    #[inline(always)]
+    fn st(&mut self, i: usize, v: f64) {
+        self[i & (WIDE - 1)] = v;
+    }
+}
+
+/// `N` slots from `at`.
+#[inline(always)]
+fn lds<const N: usize, M: Mem + ?Sized>(s: &M, at: usize) -> [f64; N] {
+    std::array::from_fn(|k| s.ld(at + k))
+}
+
+/// Write `N` slots from `at`.
+#[inline(always)]
+fn sts<const N: usize, M: Mem + ?Sized>(s: &mut M, at: usize, v: [f64; N]) {
+    for (k, x) in v.into_iter().enumerate() {
+        s.st(at + k, x);
+    }
+}
+
+/// The dot product of the `n` slots from `a` and from `b`, summed in the order of
+/// [`kernels::dot`] (same bits).
+#[inline(always)]
+fn dot_at<M: Mem + ?Sized>(s: &M, a: usize, b: usize, n: usize) -> f64 {
+    if n == 0 {
+        return 0.0;
+    }
+    let mut sum = s.ld(a) * s.ld(b);
+    for k in 1..n {
+        sum += s.ld(a + k) * s.ld(b + k);
+    }
+    sum
+}
+
 /// Record a fault's value in the last slot and make the stop.
 #[cold]
 #[inline(never)]
@@ -1131,7 +1197,7 @@ impl Micro {
 
     /// Run the micro-op.
     #[inline(always)]
-    fn run(&self, s: &mut [f64]) -> Result<(), FaultCode> {
+    fn run<M: Mem + ?Sized>(&self, s: &mut M) -> Result<(), FaultCode> {
         self.run_lanes(s, 1, [0; 4])
     }
 
@@ -1139,7 +1205,12 @@ impl Micro {
     /// `i · stride[k]` slots (wrapping: a stride may be negative), in order. One `match`
     /// for all of them: this is what makes a [`tape`]'s batches cheap.
     #[inline(always)]
-    fn run_lanes(&self, s: &mut [f64], count: usize, stride: [usize; 4]) -> Result<(), FaultCode> {
+    fn run_lanes<M: Mem + ?Sized>(
+        &self,
+        s: &mut M,
+        count: usize,
+        stride: [usize; 4],
+    ) -> Result<(), FaultCode> {
         // `$body` sees the operand starts `a b c o` of lane i (usize).
         macro_rules! lanes {
             (($a:expr, $b:expr, $c:expr, $o:expr), |$x:ident, $y:ident, $z:ident, $w:ident| $body:block) => {{
@@ -1156,23 +1227,24 @@ impl Micro {
         }
         match *self {
             Micro::Arith(f, a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
-                s[o] = arith(f, s[a], s[b])?;
+                s.st(o, arith(f, s.ld(a), s.ld(b))?);
             }),
             Micro::DivK(a, k, o) => lanes!((a, 0, 0, o), |a, _b, _c, o| {
-                s[o] = s[a] / k;
+                s.st(o, s.ld(a) / k);
             }),
             Micro::Arith2(f, g, left, [a, b, c], o) => lanes!((a, b, c, o), |a, b, c, o| {
-                let t = arith(f, s[a], s[b])?;
-                let z = s[c];
-                s[o] = if left {
+                let t = arith(f, s.ld(a), s.ld(b))?;
+                let z = s.ld(c);
+                let y = if left {
                     arith(g, t, z)?
                 } else {
                     arith(g, z, t)?
                 };
+                s.st(o, y);
             }),
             Micro::PowInt(n, a, o) => lanes!((a, 0, 0, o), |a, _b, _c, o| {
-                let x = s[a];
-                s[o] = match n {
+                let x = s.ld(a);
+                let y = match n {
                     2 => x * x,
                     3 => x * (x * x),
                     4 => (x * x) * (x * x),
@@ -1180,40 +1252,41 @@ impl Micro {
                     _ if n >= 0 => x.powi(n),
                     _ => kernels::pow_int(x, n)?,
                 };
+                s.st(o, y);
             }),
             Micro::Neg(a, o) => lanes!((a, 0, 0, o), |a, _b, _c, o| {
-                s[o] = -s[a];
+                s.st(o, -s.ld(a));
             }),
             Micro::Norm3(a, o) => lanes!((a, 0, 0, o), |a, _b, _c, o| {
-                s[o] = kernels::norm3(&get::<3>(s, a));
+                s.st(o, kernels::norm3(&lds::<3, _>(s, a)));
             }),
             Micro::Dot3(a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
-                s[o] = kernels::dot3(&get::<3>(s, a), &get::<3>(s, b));
+                s.st(o, kernels::dot3(&lds::<3, _>(s, a), &lds::<3, _>(s, b)));
             }),
             Micro::Scale(n, k, x, o) => lanes!((k, x, 0, o), |k, x, _c, o| {
-                let f = s[k];
+                let f = s.ld(k);
                 if n == 3 {
-                    let v = get::<3>(s, x);
-                    put(s, o, [f * v[0], f * v[1], f * v[2]]);
+                    let v = lds::<3, _>(s, x);
+                    sts(s, o, [f * v[0], f * v[1], f * v[2]]);
                 } else {
-                    let v = get::<4>(s, x);
-                    put(s, o, [f * v[0], f * v[1], f * v[2], f * v[3]]);
+                    let v = lds::<4, _>(s, x);
+                    sts(s, o, [f * v[0], f * v[1], f * v[2], f * v[3]]);
                 }
             }),
             Micro::AddSub3(sub, a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
-                let x = get::<3>(s, a);
-                let y = get::<3>(s, b);
+                let x = lds::<3, _>(s, a);
+                let y = lds::<3, _>(s, b);
                 let z = if sub {
                     [x[0] - y[0], x[1] - y[1], x[2] - y[2]]
                 } else {
                     [x[0] + y[0], x[1] + y[1], x[2] + y[2]]
                 };
-                put(s, o, z);
+                sts(s, o, z);
             }),
             Micro::Axpy3(sub, div, left, [a, b, c], o) => lanes!((a, b, c, o), |a, b, c, o| {
-                let f = s[a];
-                let v = get::<3>(s, b);
-                let y = get::<3>(s, c);
+                let f = s.ld(a);
+                let v = lds::<3, _>(s, b);
+                let y = lds::<3, _>(s, c);
                 let t = if div {
                     if f == 0.0 {
                         return Err(FaultCode::new(FaultKind::DivisionByZero, v[0]));
@@ -1227,62 +1300,62 @@ impl Micro {
                     (true, true) => [t[0] - y[0], t[1] - y[1], t[2] - y[2]],
                     (true, false) => [y[0] - t[0], y[1] - t[1], y[2] - t[2]],
                 };
-                put(s, o, z);
+                sts(s, o, z);
             }),
             Micro::Div3(x, k, o) => lanes!((x, k, 0, o), |x, k, _c, o| {
-                let d = s[k];
-                let v = get::<3>(s, x);
+                let d = s.ld(k);
+                let v = lds::<3, _>(s, x);
                 if d == 0.0 {
                     return Err(FaultCode::new(FaultKind::DivisionByZero, v[0]));
                 }
-                put(s, o, [v[0] / d, v[1] / d, v[2] / d]);
+                sts(s, o, [v[0] / d, v[1] / d, v[2] / d]);
             }),
             Micro::MatVec3(transposed, m, v, o) => lanes!((m, v, 0, o), |m, v, _c, o| {
-                let (m, v) = (get::<9>(s, m), get::<3>(s, v));
+                let (m, v) = (lds::<9, _>(s, m), lds::<3, _>(s, v));
                 let y = if transposed {
                     kernels::mat3t_vec3(&m, &v)
                 } else {
                     kernels::mat3_vec3(&m, &v)
                 };
-                put(s, o, y);
+                sts(s, o, y);
             }),
             Micro::Cross(a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
-                let v = kernels::cross3(&get::<3>(s, a), &get::<3>(s, b));
-                put(s, o, v);
+                let v = kernels::cross3(&lds::<3, _>(s, a), &lds::<3, _>(s, b));
+                sts(s, o, v);
             }),
             Micro::Dcm(q, o) => lanes!((q, 0, 0, o), |q, _b, _c, o| {
-                let m = kernels::dcm(&get::<4>(s, q));
-                put(s, o, m);
+                let m = kernels::dcm(&lds::<4, _>(s, q));
+                sts(s, o, m);
             }),
             Micro::Copy(n, a, o) => lanes!((a, 0, 0, o), |a, _b, _c, o| {
                 match n {
-                    1 => s[o] = s[a],
+                    1 => s.st(o, s.ld(a)),
                     3 => {
-                        let x = get::<3>(s, a);
-                        put(s, o, x);
+                        let x = lds::<3, _>(s, a);
+                        sts(s, o, x);
                     }
                     _ => {
-                        let x = get::<4>(s, a);
-                        put(s, o, x);
+                        let x = lds::<4, _>(s, a);
+                        sts(s, o, x);
                     }
                 }
             }),
             Micro::Qmul(a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
-                let q = kernels::qmul(&get::<4>(s, a), &get::<4>(s, b));
-                put(s, o, q);
+                let q = kernels::qmul(&lds::<4, _>(s, a), &lds::<4, _>(s, b));
+                sts(s, o, q);
             }),
             Micro::MatVec(r, k, m, v, o) => lanes!((m, v, 0, o), |m, v, _c, o| {
                 // Row by row as `kernels::mat_vec` (each row a `kernels::dot`); the output
                 // overlaps no input (checked), so each element is written as it is made.
                 let (r, k) = (r as usize, k as usize);
                 for i in 0..r {
-                    let y = kernels::dot(&s[m + i * k..m + (i + 1) * k], &s[v..v + k]);
-                    s[o + i] = y;
+                    let y = dot_at(s, m + i * k, v, k);
+                    s.st(o + i, y);
                 }
             }),
             Micro::Dot(n, a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
                 let n = n as usize;
-                s[o] = kernels::dot(&s[a..a + n], &s[b..b + n]);
+                s.st(o, dot_at(s, a, b, n));
             }),
         }
         Ok(())
@@ -1365,52 +1438,72 @@ pub(super) fn tape(micros: Vec<Micro>) -> Closure {
     let micros: Box<[Micro]> = micros.into();
     if pieces.iter().all(|piece| matches!(piece, Piece::One(_))) {
         return Box::new(move |s| {
-            for (index, micro) in micros.iter().enumerate() {
-                if let Err(code) = micro.run(s) {
-                    return Err(tape_fault(s, code, index));
-                }
-            }
-            Ok(())
+            let done = match <&mut [f64; WIDE]>::try_from(&mut *s) {
+                Ok(wide) => run_straight(&micros, wide),
+                Err(_) => run_straight(&micros, s),
+            };
+            done.map_err(|(code, index)| tape_fault(s, code, index))
         });
     }
     Box::new(move |s| {
-        let mut index = 0;
-        for piece in pieces.iter() {
-            match piece {
-                Piece::One(micro) => {
-                    if let Err(code) = micro.run(s) {
-                        return Err(tape_fault(s, code, index));
+        let done = match <&mut [f64; WIDE]>::try_from(&mut *s) {
+            Ok(wide) => run_pieces(&pieces, &micros, wide),
+            Err(_) => run_pieces(&pieces, &micros, s),
+        };
+        done.map_err(|(code, index)| tape_fault(s, code, index))
+    })
+}
+
+/// Run `micros` in order; a fault stops at the micro-op of that index.
+#[inline(always)]
+fn run_straight<M: Mem + ?Sized>(micros: &[Micro], s: &mut M) -> Result<(), (FaultCode, usize)> {
+    for (index, micro) in micros.iter().enumerate() {
+        micro.run(s).map_err(|code| (code, index))?;
+    }
+    Ok(())
+}
+
+/// Run the pieces of a tape (`micros`, the same ops in their original order, for a fault).
+#[inline(always)]
+fn run_pieces<M: Mem + ?Sized>(
+    pieces: &[Piece],
+    micros: &[Micro],
+    s: &mut M,
+) -> Result<(), (FaultCode, usize)> {
+    let mut index = 0;
+    for piece in pieces {
+        match piece {
+            Piece::One(micro) => {
+                micro.run(s).map_err(|code| (code, index))?;
+                index += 1;
+            }
+            Piece::Batch { body, count, first } => {
+                for (micro, stride) in body.iter() {
+                    if micro.run_lanes(s, *count, *stride).is_err() {
+                        return Err(replay(
+                            s,
+                            &micros[*first..*first + body.len() * count],
+                            *first,
+                        ));
                     }
-                    index += 1;
                 }
-                Piece::Batch { body, count, first } => {
-                    for (micro, stride) in body.iter() {
-                        if micro.run_lanes(s, *count, *stride).is_err() {
-                            return Err(replay(
-                                s,
-                                &micros[*first..*first + body.len() * count],
-                                *first,
-                            ));
-                        }
-                    }
-                    index = first + body.len() * count;
-                }
+                index = first + body.len() * count;
             }
         }
-        Ok(())
-    })
+    }
+    Ok(())
 }
 
 /// Re-run `micros` (a batch, in the original order) to find the first fault.
 #[cold]
 #[inline(never)]
-fn replay(s: &mut [f64], micros: &[Micro], first: usize) -> Stop {
+fn replay<M: Mem + ?Sized>(s: &mut M, micros: &[Micro], first: usize) -> (FaultCode, usize) {
     for (index, micro) in micros.iter().enumerate() {
         if let Err(code) = micro.run(s) {
-            return tape_fault(s, code, first + index);
+            return (code, first + index);
         }
     }
-    Stop::Fault(FaultKind::DivisionByZero)
+    (FaultCode::new(FaultKind::DivisionByZero, f64::NAN), first)
 }
 
 /// Cut a tape into single micro-ops and batches (see [`tape`]).

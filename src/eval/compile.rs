@@ -128,7 +128,15 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
     let watch = layout.program(&lowerer, &watch_items, false)?;
     let initial = layout.program(&lowerer, &initial_items, true)?;
 
-    let mut slots = vec![0.0; layout.total];
+    // A model that fits gets exactly `WIDE` slots, on which tapes need no bounds checks
+    // (`closures::Mem`); the slots past `total` are never read, except the last, which
+    // holds a fault's value (as the last slot of any slot vector does).
+    let capacity = if layout.total <= closures::WIDE {
+        closures::WIDE
+    } else {
+        layout.total
+    };
+    let mut slots = vec![0.0; capacity];
     for (at, values) in &layout.prestore {
         slots[*at..*at + values.len()].copy_from_slice(values);
     }
