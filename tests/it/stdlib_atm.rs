@@ -9,7 +9,7 @@ use super::stdlib_harness::{History, literal, numbers, reference_csv, rel, run_t
 fn run_altitudes(alt: &[f64]) -> History {
     let ts: Vec<f64> = (0..alt.len()).map(|i| i as f64).collect();
     let text = format!(
-        "use atm::*\n\nblock T {{\n    let alt = interp({} s, {} m, time)\n    a76 = Atmosphere1976(alt = alt)\n    a62 = Atmosphere1962(alt = alt)\n}}\n\nsim s {{\n    model = T()\n    solver = euler(dt = 1 s)\n    stop = {} s\n    log model.alt as alt, model.a76.p as p76, model.a76.rho as rho76, model.a76.temp as t76, model.a76.a as a76, model.a62.p as p62, model.a62.rho as rho62, model.a62.temp as t62, model.a62.a as a62 every 1 s\n}}\n",
+        "use atm::*\n\nblock T {{\n    let alt = interp({} s, {} m, time)\n    a76 = Atmosphere1976(alt = alt)\n    i93 = AtmosphereIcao1993(alt = alt)\n    a62 = Atmosphere1962(alt = alt)\n}}\n\nsim s {{\n    model = T()\n    solver = euler(dt = 1 s)\n    stop = {} s\n    log model.alt as alt, model.a76.p as p76, model.a76.rho as rho76, model.a76.temp as t76, model.a76.a as a76, model.i93.p as p93, model.i93.rho as rho93, model.i93.temp as t93, model.i93.a as a93, model.a62.p as p62, model.a62.rho as rho62, model.a62.temp as t62, model.a62.a as a62 every 1 s\n}}\n",
         literal(&ts),
         literal(alt),
         alt.len() - 1
@@ -59,11 +59,17 @@ fn atmosphere_1976_matches_icao_1993_and_its_own_closed_form() {
     let (header, rows) = reference_csv("icao1993_ambiance.csv");
     let z = numbers(&header, &rows, "Z_m");
     let history = run_altitudes(&z);
-    // T and a to 1e-6. p and ρ to 2e-5 only: `ambiance` uses ICAO's base pressures rounded
-    // to six digits (22632.0 Pa at 11 km' against US1976's 22632.06) and R = 287.05287
-    // J/(kg·K) against US1976's R*/M0 = 287.05307, which moves p by up to 9e-6 at 80 km.
-    let mut worst = [0.0f64; 4];
+    // `AtmosphereIcao1993` (the 1976 layers with ICAO's R = 287.05287 J/(kg·K) and its
+    // six-digit base pressures) to 1e-6 in every output. `Atmosphere1976` itself, with
+    // US1976's R*/M0 = 287.05307 and base pressures chained from 101325 Pa (22632.06 Pa at
+    // 11 km' against ICAO's 22632.0), to 1e-6 in T and a, and 2e-5 in p and ρ, which those
+    // constants move by up to 9e-6 at 80 km.
+    let mut worst = [0.0f64; 8];
     for (k, (ours, theirs, tolerance)) in [
+        ("p93", "p_Pa", 1e-6),
+        ("rho93", "rho_kg_m3", 1e-6),
+        ("t93", "T_K", 1e-6),
+        ("a93", "a_m_s", 1e-6),
         ("p76", "p_Pa", 2e-5),
         ("rho76", "rho_kg_m3", 2e-5),
         ("t76", "T_K", 1e-6),
@@ -87,12 +93,17 @@ fn atmosphere_1976_matches_icao_1993_and_its_own_closed_form() {
         }
     }
     eprintln!(
-        "1976 vs ambiance over {} altitudes: worst p {:e}, rho {:e}, T {:e}, a {:e}",
+        "ambiance over {} altitudes: ICAO 1993 worst p {:e}, rho {:e}, T {:e}, a {:e}; \
+         US 1976 worst p {:e}, rho {:e}, T {:e}, a {:e}",
         z.len(),
         worst[0],
         worst[1],
         worst[2],
-        worst[3]
+        worst[3],
+        worst[4],
+        worst[5],
+        worst[6],
+        worst[7]
     );
     // Against US1976's own constants, computed independently here, to rounding.
     let fine: Vec<f64> = (0..=182).map(|k| -5000.0 + 500.0 * k as f64).collect();
