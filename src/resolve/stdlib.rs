@@ -62,10 +62,15 @@ fn first_sentence(lines: &[String]) -> String {
         .take_while(|l| !l.is_empty())
         .collect();
     let text = paragraph.join(" ");
-    match text.find(". ") {
-        Some(end) => text[..=end].to_string(),
-        None => text,
+    for (at, _) in text.match_indices(". ") {
+        // A period ends the sentence unless it ends an abbreviation: a word with another
+        // period inside (`U.S.`, `e.g.`, `i.e.`).
+        let word_start = text[..at].rfind(' ').map_or(0, |space| space + 1);
+        if !text[word_start..at].contains('.') {
+            return text[..=at].to_string();
+        }
     }
+    text
 }
 
 /// A library module: its name, its `//!` lines and its blocks in source order.
@@ -236,4 +241,29 @@ pub fn markdown() -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_sentence;
+
+    fn lines(text: &str) -> Vec<String> {
+        text.lines().map(str::to_string).collect()
+    }
+
+    #[test]
+    fn a_summary_ends_at_the_first_full_stop_that_ends_no_abbreviation() {
+        assert_eq!(
+            first_sentence(&lines("U.S. Standard Atmosphere 1976, closed form. More.")),
+            "U.S. Standard Atmosphere 1976, closed form."
+        );
+        assert_eq!(
+            first_sentence(&lines("Gain, e.g. of a loop.\nSecond sentence.")),
+            "Gain, e.g. of a loop."
+        );
+        assert_eq!(
+            first_sentence(&lines("One line only\n\nNext paragraph.")),
+            "One line only"
+        );
+    }
 }
