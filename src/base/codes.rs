@@ -93,6 +93,8 @@ codes! {
         "`table(\"file.csv\", \"column\")` reads a CSV file named relative to the model file: a header line naming the columns, then one row per line; lines starting with `#` are comments. The file must exist, be valid CSV and be no larger than the file size limit.";
     TableColumn = "R014", Error, "bad table column",
         "The column named in `table(\"file.csv\", \"column\")` must be one of the header's names, and every one of its cells a finite number (give the unit by multiplying: `table(\"atm.csv\", \"rho\") * 1 kg/m^3`).";
+    UnknownStatement = "R015", Error, "unknown statement",
+        "A block statement `KEY when cond, \"message\"` is only known as `warn when …`, a run-time warning; its message is a string literal.";
     TypeMismatch = "T001", Error, "type mismatch",
         "Two sides that must have the same type (scalar, vecN, matRxC, quat or bool) do not. Both types are shown.";
     ArgumentCount = "T002", Error, "wrong number of arguments",
@@ -159,6 +161,8 @@ codes! {
         "A `sim` or `dispersion` gives the same setting twice, or a dispersion varies the same param twice. Keep one.";
     RunFault = "S101", Error, "run-time fault",
         "The run stopped: a signal became NaN or infinite, a square root or arc sine left its domain, a matrix was singular, … The message names the time, the block instance and the equation; the rows logged so far are kept, marked partial.";
+    RunWarning = "W101", Warning, "run-time warning",
+        "A block's `warn when cond, \"message\"` held at an accepted step of the run: reported once per run and instance, at the first such step, with the time and the instance. The run goes on (a model that clamps its input out of range says so this way).";
     UnusedLet = "W001", Warning, "unused let",
         "A `let` binding that nothing reads: the block computes it for nobody. Remove it, or name it with a leading `_` to keep it for logging.";
     UnusedOutput = "W002", Warning, "unused instance output",

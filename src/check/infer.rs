@@ -428,6 +428,7 @@ impl<'c> BlockChecker<'c> {
         let found = self.infer(&equation.value);
         let Some(found) = found else { return };
         match &equation.target {
+            Target::Warn(_) => self.expect_bool(&found, equation.value.span, "`warn when`"),
             Target::Output(local) => {
                 let Some(expected) = self.locals.get(local.index()).cloned().flatten() else {
                     return;

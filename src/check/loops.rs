@@ -228,7 +228,8 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
                 port,
                 ..
             } => Node::ChildIn(*instance, element(*instance, index.as_deref()), *port),
-            Target::Der(_) => continue,
+            // A warning's condition is read at accepted steps only, and feeds nothing.
+            Target::Der(_) | Target::Warn(_) => continue,
         };
         add_reads(&mut graph, &equation.value, to);
     }

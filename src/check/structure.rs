@@ -43,6 +43,7 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
                 diagnostics,
                 "output",
             ),
+            Target::Warn(_) => {}
             Target::Der(local) => twice(
                 &mut derived,
                 *local,

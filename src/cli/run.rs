@@ -121,6 +121,11 @@ pub fn run(args: &RunArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if !report.warnings.is_empty() {
+        let warnings: Vec<Diagnostic> = report.warnings.iter().map(run_warning).collect();
+        let _ = std::io::stderr()
+            .write_all(render_human(analysis.sources(), &warnings, 100).as_bytes());
+    }
     let (status, code) = match &report.end {
         RunEnd::Fault(fault) => {
             let mut diagnostic = Diagnostic::new(
@@ -196,4 +201,15 @@ pub fn run(args: &RunArgs) -> ExitCode {
         }
     }
     code
+}
+
+/// A `warn when` that held during the run, as the user reads it (W101).
+pub(super) fn run_warning(warning: &crate::solve::run::RunWarning) -> Diagnostic {
+    Diagnostic::new(
+        Code::RunWarning,
+        format!("at t = {} s: {}", warning.time, warning.message),
+        warning.origin.span,
+        format!("in `{}`", warning.origin.instance),
+    )
+    .with_help("reported once per run, at the first step where the condition held; the run went on")
 }

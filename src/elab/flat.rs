@@ -146,6 +146,20 @@ pub struct FlatModel {
     pub initial_order: Vec<Result<usize, usize>>,
     /// Every named signal (for logging and messages).
     pub signals: Vec<FlatSignal>,
+    /// The `warn when` conditions: each an equation (in `equations`) that writes 1 to its
+    /// slot while the condition holds, 0 otherwise.
+    pub warnings: Vec<FlatWarning>,
+}
+
+/// A run-time warning of a block instance (`warn when cond, "message"`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlatWarning {
+    /// The slot of the condition.
+    pub slot: u32,
+    /// What to tell the user.
+    pub message: String,
+    /// The instance and the statement.
+    pub origin: Origin,
 }
 
 /// A held value and when and how it changes (DESIGN §4): at `start + k * period` for

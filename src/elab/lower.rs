@@ -58,6 +58,8 @@ pub struct RunPlan {
     /// The run's index in its dispersion (0 for a single run): the random stream of its
     /// noise.
     pub stream: u64,
+    /// The `warn when` conditions of the model's instances (their slots and messages).
+    pub warnings: Vec<FlatWarning>,
 }
 
 /// Param values that replace arguments and defaults for one run, keyed by the param's
@@ -348,6 +350,7 @@ pub fn elaborate_with(
         records: recorded,
         discrete: lowering.discrete_updates(),
         stream: 0,
+        warnings: model.warnings.clone(),
     };
     Ok(Elaborated { model, plan })
 }
@@ -726,6 +729,8 @@ impl Lowering<'_> {
                 .sum::<u32>();
         let mut driven: std::collections::HashSet<(usize, LocalId)> =
             std::collections::HashSet::new();
+        let mut pending_warnings: Vec<FlatWarning> = Vec::new();
+        let mut warning_exprs: Vec<FlatExpr> = Vec::new();
         for node in 0..self.nodes.len() {
             let block = self.program.block(self.nodes[node].block);
             let path = self.nodes[node].path.clone();
@@ -781,6 +786,18 @@ impl Lowering<'_> {
                     continue;
                 };
                 match &equation.target {
+                    Target::Warn(message) => {
+                        pending_warnings.push(FlatWarning {
+                            slot: 0,
+                            message: message.clone(),
+                            origin: Origin {
+                                instance: self.nodes[node].path.clone(),
+                                what: "warn when".to_string(),
+                                span: equation.span,
+                            },
+                        });
+                        warning_exprs.push(expr);
+                    }
                     Target::Output(local) => {
                         if let Some(slots) = self.nodes[node].slots[local.index()] {
                             equations.push(FlatEquation {
@@ -937,14 +954,29 @@ impl Lowering<'_> {
         }
         self.filter_equations(state_total, &mut equations, &mut initial, &mut states);
         let state_slots = slot_count_of(&states);
-        let equations = order(equations, state_slots * 2);
-        let (equations, initial, initial_order) = initial_order(equations, initial, state_slots);
-        let total = signals
+        let mut total = signals
             .iter()
             .map(|signal| signal.slots.start as usize + signal.slots.len())
             .max()
             .unwrap_or(0)
             .max(state_slots * 2);
+        // Each warning's condition gets a slot after the signals.
+        let mut warnings = Vec::with_capacity(pending_warnings.len());
+        for (mut warning, expr) in pending_warnings.into_iter().zip(warning_exprs) {
+            warning.slot = total as u32;
+            total += 1;
+            equations.push(FlatEquation {
+                target: SlotRange {
+                    start: warning.slot,
+                    shape: Shape::Scalar,
+                },
+                expr,
+                origin: warning.origin.clone(),
+            });
+            warnings.push(warning);
+        }
+        let equations = order(equations, state_slots * 2);
+        let (equations, initial, initial_order) = initial_order(equations, initial, state_slots);
         FlatModel {
             slot_count: total,
             state_count: state_slots,
@@ -953,6 +985,7 @@ impl Lowering<'_> {
             initial,
             initial_order,
             signals,
+            warnings,
         }
     }
 

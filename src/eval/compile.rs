@@ -347,7 +347,8 @@ impl Evaluator for CompiledModel {
 /// The equations [`Evaluator::watch`] runs, in order: none when every equation that can
 /// fault lies in the derivative cone (the next derivative evaluation finds its fault at the
 /// same time and state); else every equation that can fault and what it reads, so that the
-/// first fault in equation order is the one `evaluate_all` would report.
+/// first fault in equation order is the one `evaluate_all` would report. The conditions of
+/// `warn when` (and what they read) are always in it: the runner reads them at every step.
 fn watch_set(model: &FlatModel, lw: &Lowerer, roots: &[Val], cone: &[bool]) -> Vec<usize> {
     // Ops are made after their operands, so one pass in id order propagates.
     let mut can_fault = vec![false; lw.ops.len()];
@@ -358,9 +359,14 @@ fn watch_set(model: &FlatModel, lw: &Lowerer, roots: &[Val], cone: &[bool]) -> V
                 .iter()
                 .any(|a| a.op().is_some_and(|a| a < id && can_fault[a]));
     }
+    // A warning's condition is read after every accepted step, like what can fault.
+    let warned: std::collections::HashSet<u32> = model.warnings.iter().map(|w| w.slot).collect();
     let seeds: Vec<bool> = roots
         .iter()
-        .map(|root| root.op().is_some_and(|id| can_fault[id]))
+        .zip(&model.equations)
+        .map(|(root, equation)| {
+            root.op().is_some_and(|id| can_fault[id]) || warned.contains(&equation.target.start)
+        })
         .collect();
     if !seeds
         .iter()

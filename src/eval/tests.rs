@@ -233,6 +233,7 @@ impl Builder {
             initial: self.initial,
             initial_order: order,
             signals: self.states,
+            warnings: Vec::new(),
         }
     }
 }

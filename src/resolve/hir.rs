@@ -350,6 +350,9 @@ pub enum Target {
         /// The span of `child.u`.
         span: Span,
     },
+    /// `warn when cond, "message"`: the value is the condition; the run reports the message
+    /// once, at the first accepted step where it holds.
+    Warn(String),
 }
 
 /// An expression with its span.

@@ -449,7 +449,7 @@ impl<'l> Lowering<'l> {
                         .unwrap_or_default();
                     poisoned.extend(lost_declaration(&text));
                 }
-                ast::Stmt::Der { .. } => {}
+                ast::Stmt::Der { .. } | ast::Stmt::Warn { .. } => {}
             }
             has_syntax_errors |= stmt_has_error_expr(stmt);
         }
@@ -590,6 +590,59 @@ impl<'l> Lowering<'l> {
                     if let Some(equation) = self.assignment(id, context, target, value, *span) {
                         equations.push(equation);
                     }
+                }
+                ast::Stmt::Warn {
+                    key,
+                    cond,
+                    message,
+                    span,
+                } => {
+                    let text = match message.as_ref().map(|message| &message.kind) {
+                        Some(ast::ExprKind::Str(text)) => Some(text.clone()),
+                        _ => None,
+                    };
+                    if key.name == "warn" && text.is_none() {
+                        let at = message.as_ref().map_or(*span, |message| message.span);
+                        self.diagnostics.push(
+                            Diagnostic::new(
+                                Code::UnknownStatement,
+                                "`warn when` needs a message",
+                                at,
+                                if message.is_some() {
+                                    "not a string literal"
+                                } else {
+                                    "no message after the condition"
+                                },
+                            )
+                            .with_help("say what is wrong and what the block does about it: `warn when alt > 86 km, \"above the table: clamped\"`"),
+                        );
+                        continue;
+                    }
+                    let (true, Some(text)) = (key.name == "warn", text) else {
+                        self.diagnostics.push(
+                            Diagnostic::new(
+                                Code::UnknownStatement,
+                                format!("`{} when …` is not a block statement", key.name),
+                                *span,
+                                "not `warn when cond, \"message\"`",
+                            )
+                            .with_help("a block may say `warn when alt > 86 km, \"above the table: clamped\"`; a sim says `stop when …`"),
+                        );
+                        continue;
+                    };
+                    if block.native {
+                        self.diagnostics.push(
+                            Diagnostic::new(Code::NativeBody, "warning in a native block", *span, "not allowed in a native block")
+                                .with_help("a native block declares only params and ports; its behaviour is implemented in Rust"),
+                        );
+                        continue;
+                    }
+                    let value = self.expr(cond, context);
+                    equations.push(Equation {
+                        target: Target::Warn(text),
+                        value,
+                        span: *span,
+                    });
                 }
                 ast::Stmt::Error(_) => {}
             }
@@ -2097,6 +2150,7 @@ fn stmt_has_error_expr(stmt: &ast::Stmt) -> bool {
         ast::Stmt::Decl(decl) => decl.value.iter().collect(),
         ast::Stmt::Der { value, .. } => vec![value],
         ast::Stmt::Assign { target, value, .. } => vec![target, value],
+        ast::Stmt::Warn { cond, message, .. } => std::iter::once(cond).chain(message).collect(),
         ast::Stmt::Error(_) => return true,
     };
     while let Some(expr) = stack.pop() {

@@ -44,6 +44,49 @@ pub struct RunReport {
     pub steps: u64,
     /// Rows logged.
     pub rows: u64,
+    /// The `warn when` conditions that held, each once: at the first instant it held (the
+    /// start or an accepted step), in the order they first held.
+    pub warnings: Vec<RunWarning>,
+}
+
+/// A `warn when` of an instance that held during a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunWarning {
+    /// The first instant it held, s.
+    pub time: f64,
+    /// The block's message.
+    pub message: String,
+    /// The instance path and the statement.
+    pub origin: crate::elab::flat::Origin,
+}
+
+/// Which `warn when` conditions have been reported in a run.
+struct Warnings<'p> {
+    plan: &'p RunPlan,
+    reported: Vec<bool>,
+}
+
+impl<'p> Warnings<'p> {
+    fn new(plan: &'p RunPlan) -> Warnings<'p> {
+        Warnings {
+            plan,
+            reported: vec![false; plan.warnings.len()],
+        }
+    }
+
+    /// Report, at `t`, each condition that holds in `slots` and was not reported yet.
+    fn check(&mut self, t: f64, slots: &[f64], report: &mut RunReport) {
+        for (warning, reported) in self.plan.warnings.iter().zip(&mut self.reported) {
+            if !*reported && slots.get(warning.slot as usize).is_some_and(|v| *v != 0.0) {
+                *reported = true;
+                report.warnings.push(RunWarning {
+                    time: t,
+                    message: warning.message.clone(),
+                    origin: warning.origin.clone(),
+                });
+            }
+        }
+    }
 }
 
 /// The evaluator seen as an ODE system; keeps the evaluator's fault (with its origin).
@@ -123,7 +166,9 @@ pub fn run_with(
         end: RunEnd::StopTime,
         steps: 0,
         rows: 0,
+        warnings: Vec::new(),
     };
+    let mut warnings = Warnings::new(plan);
     if let Err(fault) = evaluator.initialize(plan.start) {
         report.end = RunEnd::Fault(fault);
         return Ok(report);
@@ -141,6 +186,7 @@ pub fn run_with(
         report.end = RunEnd::Fault(fault);
         return Ok(report);
     }
+    warnings.check(t, evaluator.slots(), &mut report);
     row(t, evaluator.slots()).map_err(io)?;
     report.rows += 1;
     let mut log_index: u64 = 1;
@@ -223,6 +269,7 @@ pub fn run_with(
                     report.end = RunEnd::Fault(fault);
                     return Ok(report);
                 }
+                warnings.check(event, evaluator.slots(), &mut report);
                 row(event, evaluator.slots()).map_err(io)?;
                 report.rows += 1;
                 report.end = RunEnd::Event(event);
@@ -230,6 +277,7 @@ pub fn run_with(
             }
             crossing_value = Some(after);
         }
+        warnings.check(t, evaluator.slots(), &mut report);
         if held.apply(t, evaluator) {
             // A held value changed: the signals that read it, and the integrator's memory
             // of the derivative, are out of date.

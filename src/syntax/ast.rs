@@ -54,6 +54,10 @@ impl File {
                                 stack.push(target);
                                 stack.push(value);
                             }
+                            Stmt::Warn { cond, message, .. } => {
+                                stack.push(cond);
+                                stack.extend(message.iter());
+                            }
                             Stmt::Error(_) => {}
                         }
                     }
@@ -216,6 +220,18 @@ pub enum Stmt {
         value: Expr,
         /// `///` documentation (meaningful for instances).
         doc: Doc,
+        /// The statement.
+        span: Span,
+    },
+    /// `warn when cond, "message"`: a run-time warning, reported once per run at the first
+    /// accepted step where `cond` holds.
+    Warn {
+        /// The keyword before `when` (`warn`; `resolve` rejects any other).
+        key: Ident,
+        /// The condition.
+        cond: Expr,
+        /// The message (a string literal; `resolve` checks).
+        message: Option<Expr>,
         /// The statement.
         span: Span,
     },

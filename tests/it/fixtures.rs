@@ -122,7 +122,8 @@ fn check_fixture(path: &Path) -> Vec<&'static str> {
 const UNREACHABLE_FROM_FIXTURES: &[&str] = &[
     // Needs a file over 64 MiB: tests/it/robustness.rs.
     "P010", // A run-time fault, not a check: tests/it/run.rs.
-    "S101",
+    "S101", // A run-time warning, not a check: tests/it/run.rs.
+    "W101",
     // An elaboration limitation (no checked model should produce it): every example and
     // test model runs without it.
     "E009",
@@ -233,9 +234,10 @@ fn item_span(item: &ast::Item) -> Span {
 fn stmt_span(stmt: &ast::Stmt) -> Span {
     match stmt {
         ast::Stmt::Decl(decl) => decl.span,
-        ast::Stmt::Der { span, .. } | ast::Stmt::Assign { span, .. } | ast::Stmt::Error(span) => {
-            *span
-        }
+        ast::Stmt::Der { span, .. }
+        | ast::Stmt::Assign { span, .. }
+        | ast::Stmt::Warn { span, .. }
+        | ast::Stmt::Error(span) => *span,
     }
 }
 
@@ -250,6 +252,12 @@ fn stmt_exprs(stmt: &ast::Stmt, mut visit: impl FnMut(&ast::Expr)) {
         ast::Stmt::Assign { target, value, .. } => {
             visit(target);
             visit(value);
+        }
+        ast::Stmt::Warn { cond, message, .. } => {
+            visit(cond);
+            if let Some(message) = message {
+                visit(message);
+            }
         }
         ast::Stmt::Error(_) => {}
     }

@@ -356,3 +356,49 @@ fn computed_values_can_be_indexed() {
     assert_eq!(last, "1,1,9,6,6,8");
     let _ = std::fs::remove_file(&out);
 }
+
+#[test]
+fn a_warning_is_reported_once_per_instance_at_its_first_step_and_the_run_goes_on() {
+    let dir = std::env::temp_dir().join(format!("blk-warned-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let csv = dir.join("climb.csv");
+    let csv_text = csv.to_string_lossy().into_owned();
+    let (code, _, stderr) = super::support::blk(&[
+        "run",
+        "tests/models/warned.blk",
+        "--sim",
+        "climb",
+        "-o",
+        &csv_text,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    // With RK4 at 0.3 s and steps cut at whole seconds, the fast climber (10 m/s) first
+    // exceeds 50 m after the step that ends at 5.1 s, the slow one (5 m/s) at 10.2 s; the
+    // other condition never holds. The run reaches its stop time with every row.
+    let stderr = stderr.replace(&csv_text, "climb.csv");
+    insta::assert_snapshot!("run_warned", stderr);
+    let text = std::fs::read_to_string(&csv).expect("the CSV");
+    let last: Vec<f64> = text
+        .lines()
+        .last()
+        .expect("rows")
+        .split(',')
+        .map(|cell| cell.parse().expect("a number"))
+        .collect();
+    for (got, want) in last.iter().zip([12.0, 120.0, 60.0]) {
+        assert!((got - want).abs() <= 1e-12 * want, "{last:?}");
+    }
+    // A run that stops on its condition first reports only what held before the event.
+    let (code, _, stderr) = super::support::blk(&[
+        "run",
+        "tests/models/warned.blk",
+        "--sim",
+        "landing",
+        "-o",
+        &csv_text,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(stderr.matches("W101").count(), 1, "{stderr}");
+    assert!(stderr.contains("at t = 5.1 s"), "{stderr}");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -307,4 +307,29 @@ fn both_atmospheres_clamp_outside_their_range() {
         assert_eq!(v[0], v[1], "{name} below -5 km");
         assert_eq!(v[4], v[5], "{name} above 700 km");
     }
+    // Each clamp warns once, at the first instant outside the range: below -5 km at t = 0
+    // (every model), above 86 km at t = 3 s (120 km; 86 km itself is in range), above
+    // 700 km at t = 5 s.
+    let mut warned: Vec<(String, f64, String)> = history
+        .warnings
+        .iter()
+        .map(|w| {
+            let first_words = w.message.split(',').next().unwrap_or("").to_string();
+            (w.origin.instance.clone(), w.time, first_words)
+        })
+        .collect();
+    warned.sort_by(|a, b| a.partial_cmp(b).expect("no NaN"));
+    let expected = [
+        ("model.a62", 0.0, "altitude below -5 km"),
+        ("model.a62", 5.0, "altitude above 700 km"),
+        ("model.a76", 0.0, "altitude below -5 km"),
+        ("model.a76", 3.0, "altitude above 86 km"),
+        ("model.i93.air", 0.0, "altitude below -5 km"),
+        ("model.i93.air", 3.0, "altitude above 86 km"),
+    ];
+    let expected: Vec<(String, f64, String)> = expected
+        .iter()
+        .map(|(path, t, text)| (path.to_string(), *t, text.to_string()))
+        .collect();
+    assert_eq!(warned, expected);
 }

@@ -22,6 +22,8 @@ pub struct History {
     pub rows: Vec<Vec<f64>>,
     /// How the run ended.
     pub end: RunEnd,
+    /// The `warn when` conditions that held (once each).
+    pub warnings: Vec<blk::solve::run::RunWarning>,
 }
 
 impl History {
@@ -107,6 +109,7 @@ pub fn run_text(text: &str) -> History {
         names,
         rows,
         end: report.end,
+        warnings: report.warnings,
     }
 }
 
