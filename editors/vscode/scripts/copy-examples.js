@@ -9,13 +9,26 @@ const path = require("path");
 const source = path.join(__dirname, "..", "..", "..", "examples");
 const target = path.join(__dirname, "..", "tests", "examples");
 fs.mkdirSync(target, { recursive: true });
-const missing = [];
+// Examples in a subfolder (examples/nesc/atmos_01.blk) are copied flat, named after the
+// folder (nesc_atmos_01.blk), one level deep.
+const files = [];
 for (const name of fs.readdirSync(source)) {
-  if (name.endsWith(".blk")) {
-    fs.copyFileSync(path.join(source, name), path.join(target, name));
-    if (!fs.existsSync(path.join(target, `${name}.snap`))) {
-      missing.push(name);
+  const full = path.join(source, name);
+  if (fs.statSync(full).isDirectory()) {
+    for (const inner of fs.readdirSync(full)) {
+      if (inner.endsWith(".blk")) {
+        files.push([path.join(full, inner), `${name}_${inner}`]);
+      }
     }
+  } else if (name.endsWith(".blk")) {
+    files.push([full, name]);
+  }
+}
+const missing = [];
+for (const [from, name] of files) {
+  fs.copyFileSync(from, path.join(target, name));
+  if (!fs.existsSync(path.join(target, `${name}.snap`))) {
+    missing.push(name);
   }
 }
 if (missing.length > 0 && process.env.CI) {
