@@ -66,14 +66,11 @@ fn unit_of(name: &str) -> &'static str {
 
 /// The absolute floor of the envelope's widening for a column.
 fn floor_of(name: &str) -> f64 {
-    match name {
-        "latitude_deg" | "longitude_deg" => 1e-7,
-        _ => match unit_of(name) {
-            "ft" => 0.01,
-            "ft/s" => 0.001,
-            "deg" => 0.001,
-            _ => 0.001,
-        },
+    match (name, unit_of(name)) {
+        ("latitude_deg" | "longitude_deg", _) => 1e-7,
+        (_, "ft") => 0.01,
+        // ft/s, deg (Euler angles) and deg/s.
+        _ => 0.001,
     }
 }
 
@@ -446,11 +443,15 @@ fn nesc_cases_with_reference_data_lie_inside_nasa_envelopes() {
         assert!(refs.len() >= 5, "case {case}: {} references", refs.len());
         let worst = compare_with_envelope(case, &ours, &refs);
         check_physics(case, &ours, None);
-        report += &format!(
-            "case {case:2}: worst {:.2e} of the widening ({} at t = {:.1} s); {} of {} values \
-             inside the raw envelope\n",
-            worst.ratio, worst.column, worst.time, worst.inside_raw, worst.total
-        );
+        report += &if worst.ratio == 0.0 {
+            format!("case {case:2}: every value inside the raw envelope\n")
+        } else {
+            format!(
+                "case {case:2}: worst {:.2e} of the widening ({} at t = {:.1} s); {} of {} \
+                 values inside the raw envelope\n",
+                worst.ratio, worst.column, worst.time, worst.inside_raw, worst.total
+            )
+        };
     }
     eprintln!("{report}");
 }

@@ -148,9 +148,14 @@ fn geodetic_to_ecef_and_back_round_trips_to_a_few_nanometres_incl_the_poles() {
         let dr = distance(&r[i], &back[i]);
         let dh = (alt[i] - point[2]).abs();
         let dlat = (lat[i] - point[0]).abs() * (A + point[2]);
-        let wrapped = (lon[i] - point[1] + std::f64::consts::PI)
-            .rem_euclid(2.0 * std::f64::consts::PI)
-            - std::f64::consts::PI;
+        // The longitude difference, brought into (-π, π] without rounding small ones away
+        // (180° may come back as -180°).
+        let mut wrapped = lon[i] - point[1];
+        if wrapped > std::f64::consts::PI {
+            wrapped -= 2.0 * std::f64::consts::PI;
+        } else if wrapped < -std::f64::consts::PI {
+            wrapped += 2.0 * std::f64::consts::PI;
+        }
         // On the polar axis the longitude is undefined (0 by convention).
         let dlon = wrapped.abs() * (A + point[2]) * point[0].cos();
         for (k, (error, what)) in [
