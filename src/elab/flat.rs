@@ -183,4 +183,41 @@ pub enum DiscreteKind {
         /// Standard deviations.
         sd: Vec<f64>,
     },
+    /// A latch (BOOM trigger): 0, then 1 from the first update where |input| > level.
+    Trigger {
+        /// The watched scalar.
+        input: SlotRange,
+        /// The trip level.
+        level: f64,
+    },
+    /// A latch on a rising signal (BOOM positive trigger): 0, then 1 from the first update
+    /// where input >= level and input is greater than at the previous update.
+    PositiveTrigger {
+        /// The watched scalar.
+        input: SlotRange,
+        /// The trip level.
+        level: f64,
+    },
+    /// BOOM hold: take `input` at every update until |trip| > level, then keep the value
+    /// taken at that update.
+    Hold {
+        /// The scalar that trips the hold.
+        trip: SlotRange,
+        /// The held scalar.
+        input: SlotRange,
+        /// The trip level.
+        level: f64,
+    },
+    /// A crossing of `level` by `input` between two updates (from below to at or above it
+    /// when `rising`, from above to at or below it otherwise): count it, or take the value.
+    Crossing {
+        /// The watched scalar.
+        input: SlotRange,
+        /// The threshold.
+        level: f64,
+        /// Positive (true) or negative crossings.
+        rising: bool,
+        /// Count the crossings (true) or hold the input's value at the latest one.
+        count: bool,
+    },
 }

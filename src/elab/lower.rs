@@ -1003,6 +1003,26 @@ impl Lowering<'_> {
                 ),
                 "num and den list coefficients in descending powers of s: 1/(0.5 s + 1) is num = [1], den = [0.5, 1]",
             ),
+            Primitive::PolynomialFilter => {
+                // BOOM eq. 80 lists N0 … NN and D0 … DN in ascending powers of s; zero
+                // coefficients of the highest powers do not count towards the order.
+                let descending = |name: &str| -> Vec<f64> {
+                    let mut list = coefficients(name);
+                    while list.len() > 1 && list.last() == Some(&0.0) {
+                        list.pop();
+                    }
+                    list.reverse();
+                    list
+                };
+                (
+                    LinearFilter::from_transfer_function(
+                        &descending("num"),
+                        &descending("den"),
+                        false,
+                    ),
+                    "num and den list N0 … NN and D0 … DN in ascending powers of s (BOOM eq. 80): 1/(1 + 0.5 s) is num = [1], den = [1, 0.5]",
+                )
+            }
             Primitive::StateSpace => (
                 LinearFilter::from_state_space(
                     &coefficients("a"),
@@ -1148,9 +1168,44 @@ impl Lowering<'_> {
                     mean: param("mean"),
                     sd: param("sd"),
                 },
+                super::native::Primitive::Trigger
+                | super::native::Primitive::PositiveTrigger
+                | super::native::Primitive::CrossingCounter
+                | super::native::Primitive::CrossingValue => {
+                    let Some(input) = slots("u") else { continue };
+                    let level = param("level").first().copied().unwrap_or(0.0);
+                    let rising = param("direction").first().copied().unwrap_or(1.0) >= 0.0;
+                    match primitive {
+                        super::native::Primitive::Trigger => DiscreteKind::Trigger { input, level },
+                        super::native::Primitive::PositiveTrigger => {
+                            DiscreteKind::PositiveTrigger { input, level }
+                        }
+                        super::native::Primitive::CrossingCounter => DiscreteKind::Crossing {
+                            input,
+                            level,
+                            rising,
+                            count: true,
+                        },
+                        _ => DiscreteKind::Crossing {
+                            input,
+                            level,
+                            rising,
+                            count: false,
+                        },
+                    }
+                }
+                super::native::Primitive::Hold => match (slots("u1"), slots("u2")) {
+                    (Some(trip), Some(input)) => DiscreteKind::Hold {
+                        trip,
+                        input,
+                        level: param("level").first().copied().unwrap_or(0.0),
+                    },
+                    _ => continue,
+                },
                 // Continuous: elaborated into states and equations instead.
                 super::native::Primitive::TransferFunction
                 | super::native::Primitive::ProperTransferFunction
+                | super::native::Primitive::PolynomialFilter
                 | super::native::Primitive::StateSpace => continue,
             };
             updates.push(DiscreteUpdate {

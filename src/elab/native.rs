@@ -20,6 +20,20 @@ pub enum Primitive {
     ProperTransferFunction,
     /// x' = A x + B u, y = C x + D u (single input, single output).
     StateSpace,
+    /// `FcsPolynomialFilter`: `u` through N(s)/D(s), coefficients in ascending powers of s
+    /// (BOOM eq. 80), proper.
+    PolynomialFilter,
+    /// `FcsTrigger`: `y` becomes 1 at the first major step where |u| > level, and stays.
+    Trigger,
+    /// `FcsPositiveTrigger`: `y` becomes 1 at the first major step where u >= level and u
+    /// rose since the previous major step, and stays.
+    PositiveTrigger,
+    /// `FcsHold`: `y` samples `u2` at every major step until |u1| > level, then freezes.
+    Hold,
+    /// `FcsCrossingCounter`: `y` counts the crossings of `level` by `u` in one direction.
+    CrossingCounter,
+    /// `FcsCrossingValue`: `y` is the value of `u` at its latest crossing of `level`.
+    CrossingValue,
 }
 
 /// Names of the primitives, for messages.
@@ -30,6 +44,13 @@ pub const PRIMITIVES: &[&str] = &[
     "TransferFunction",
     "ProperTransferFunction",
     "StateSpace",
+    "FcsPolynomialFilter",
+    "FcsStateSpaceFilter",
+    "FcsTrigger",
+    "FcsPositiveTrigger",
+    "FcsHold",
+    "FcsCrossingCounter",
+    "FcsCrossingValue",
 ];
 
 /// A single-input, single-output linear filter x' = A x + B u, y = C x + D u, x(0) = 0.
@@ -176,7 +197,15 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
         "GaussianNoise" => (Primitive::GaussianNoise, &["mean", "sd", "period"], &[]),
         "TransferFunction" => (Primitive::TransferFunction, &["num", "den"], &["u"]),
         "ProperTransferFunction" => (Primitive::ProperTransferFunction, &["num", "den"], &["u"]),
-        "StateSpace" => (Primitive::StateSpace, &["a", "b", "c", "d"], &["u"]),
+        "StateSpace" | "FcsStateSpaceFilter" => {
+            (Primitive::StateSpace, &["a", "b", "c", "d"], &["u"])
+        }
+        "FcsPolynomialFilter" => (Primitive::PolynomialFilter, &["num", "den"], &["u"]),
+        "FcsTrigger" => (Primitive::Trigger, &["level"], &["u"]),
+        "FcsPositiveTrigger" => (Primitive::PositiveTrigger, &["level"], &["u"]),
+        "FcsHold" => (Primitive::Hold, &["level"], &["u1", "u2"]),
+        "FcsCrossingCounter" => (Primitive::CrossingCounter, &["level", "direction"], &["u"]),
+        "FcsCrossingValue" => (Primitive::CrossingValue, &["level", "direction"], &["u"]),
         _ => return Err("has no implementation".to_string()),
     };
     let names = |kind: LocalKind| -> Vec<&str> {

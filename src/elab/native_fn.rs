@@ -9,10 +9,18 @@
 
 use super::flat::{FlatExpr, NativeFn};
 use crate::check::types::Shape;
+use crate::resolve::Builtin;
+use crate::syntax::ast::BinOp;
 
 /// Whether a native block of this name has a primitive.
 pub(super) fn known(name: &str) -> bool {
-    matches!(name, "GrvSphericalHarmonics")
+    matches!(
+        name,
+        "GrvSphericalHarmonics"
+            | "FcsOneDTableLookupWithInterpolation"
+            | "FcsOneDTableLookupWithoutInterpolation"
+            | "FcsSingleAxisTransformation"
+    )
 }
 
 /// The right-hand side of each output of a native instance.
@@ -23,6 +31,9 @@ pub(super) fn lower(
 ) -> Result<Vec<(&'static str, FlatExpr)>, String> {
     match name {
         "GrvSphericalHarmonics" => gravity_harmonics(param, input),
+        "FcsOneDTableLookupWithInterpolation" => table_lookup(param, input, true),
+        "FcsOneDTableLookupWithoutInterpolation" => table_lookup(param, input, false),
+        "FcsSingleAxisTransformation" => single_axis(param, input),
         _ => Err(format!("no primitive implements `{name}`")),
     }
 }
@@ -99,4 +110,102 @@ fn unnormalization(n: usize, m: usize) -> f64 {
     }
     let delta = if m == 0 { 1.0 } else { 2.0 };
     (delta * (2 * n + 1) as f64 * ratio).sqrt()
+}
+
+/// BOOM §3.1.26–27: params `xs`, `ys`; input `u`; output `y`. With interpolation it is the
+/// `interp` builtin (linear, the end values outside the table); without, the `ys` entry
+/// of the last breakpoint at or below `u` (the first below the table), as a chain of
+/// comparisons from the top.
+fn table_lookup(
+    param: &dyn Fn(&str) -> Option<Vec<f64>>,
+    input: &dyn Fn(&str) -> Option<FlatExpr>,
+    interpolate: bool,
+) -> Result<Vec<(&'static str, FlatExpr)>, String> {
+    let xs = param("xs").ok_or("param `xs` must be known")?;
+    let ys = param("ys").ok_or("param `ys` must be known")?;
+    if xs.is_empty() || xs.len() != ys.len() {
+        return Err(format!(
+            "needs `xs` and `ys` of one length, at least 1: found {} and {}",
+            xs.len(),
+            ys.len()
+        ));
+    }
+    if xs.iter().chain(&ys).any(|v| !v.is_finite()) {
+        return Err("has a table value that is not finite".into());
+    }
+    if xs.windows(2).any(|pair| pair[1] <= pair[0]) {
+        return Err("needs `xs` strictly increasing".into());
+    }
+    let u = input("u").ok_or("input `u` has no slots")?;
+    let constant = |value: f64| FlatExpr::Const(vec![value], Shape::Scalar);
+    if interpolate {
+        let n = xs.len() as u32;
+        let expr = FlatExpr::Call(
+            Builtin::Interp,
+            vec![
+                FlatExpr::Const(xs, Shape::Vector(n)),
+                FlatExpr::Const(ys, Shape::Vector(n)),
+                u,
+            ],
+        );
+        return Ok(vec![("y", expr)]);
+    }
+    let mut expr = constant(ys[0]);
+    for (x, y) in xs.iter().zip(&ys).skip(1) {
+        let at_or_above = FlatExpr::Compare(BinOp::Ge, Box::new(u.clone()), Box::new(constant(*x)));
+        expr = FlatExpr::If(
+            Box::new(at_or_above),
+            Box::new(constant(*y)),
+            Box::new(expr),
+        );
+    }
+    Ok(vec![("y", expr)])
+}
+
+/// BOOM §3.1.29, eqs. 74–79: param `kind` (1 … 6, the equation's order); inputs `cx`, `cy`,
+/// `cz`, `eta`; outputs `x`, `y`, `z`. Odd kinds transform coordinates into a frame
+/// rotated by η about x, y, z (eqs. 74, 76, 78); even kinds rotate by −η (eqs. 75, 77, 79).
+fn single_axis(
+    param: &dyn Fn(&str) -> Option<Vec<f64>>,
+    input: &dyn Fn(&str) -> Option<FlatExpr>,
+) -> Result<Vec<(&'static str, FlatExpr)>, String> {
+    let kind = scalar(param, "kind")?;
+    if !(1.0..=6.0).contains(&kind) || kind.fract() != 0.0 {
+        return Err(format!(
+            "param `kind` must be 1, 2, 3, 4, 5 or 6 (eqs. 74–79), found {kind}"
+        ));
+    }
+    let kind = kind as usize;
+    let port = |name: &str| input(name).ok_or(format!("input `{name}` has no slots"));
+    let c = [port("cx")?, port("cy")?, port("cz")?];
+    let eta = port("eta")?;
+    let cos = FlatExpr::Call(Builtin::Cos, vec![eta.clone()]);
+    let sin = FlatExpr::Call(Builtin::Sin, vec![eta]);
+    // The axis (0, 1, 2) and the sign of the sine terms: row i of the transformation
+    // about axis a is c_i on the axis, and for the other two axes j → k (cyclic order)
+    // ĉ_j = cos c_j + s sin c_k, ĉ_k = −s sin c_j + cos c_k, s = +1 for odd kinds.
+    let axis = (kind - 1) / 2;
+    let sign = if kind % 2 == 1 { 1.0 } else { -1.0 };
+    let (j, k) = ((axis + 1) % 3, (axis + 2) % 3);
+    let times = |a: &FlatExpr, b: &FlatExpr| {
+        FlatExpr::Binary(BinOp::Mul, Box::new(a.clone()), Box::new(b.clone()))
+    };
+    let signed_sin = FlatExpr::Binary(
+        BinOp::Mul,
+        Box::new(FlatExpr::Const(vec![sign], Shape::Scalar)),
+        Box::new(sin),
+    );
+    let mut out: [FlatExpr; 3] = [c[0].clone(), c[1].clone(), c[2].clone()];
+    out[j] = FlatExpr::Binary(
+        BinOp::Add,
+        Box::new(times(&cos, &c[j])),
+        Box::new(times(&signed_sin, &c[k])),
+    );
+    out[k] = FlatExpr::Binary(
+        BinOp::Sub,
+        Box::new(times(&cos, &c[k])),
+        Box::new(times(&signed_sin, &c[j])),
+    );
+    let [x, y, z] = out;
+    Ok(vec![("x", x), ("y", y), ("z", z)])
 }

@@ -1,4 +1,5 @@
-//! Held values between major steps (DESIGN §4): zero-order holds and sampled noise.
+//! Held values between major steps (DESIGN §4): zero-order holds, sampled noise and the
+//! latched BOOM elements (triggers, hold, crossing counters).
 //!
 //! In: the plan's [`DiscreteUpdate`]s. The runner asks for the next sample instant (it
 //! ends a major step there) and, after each accepted step, applies the updates due then:
@@ -25,6 +26,9 @@ pub(super) struct Held<'p> {
     rngs: Vec<ChaCha8Rng>,
     /// New values of the due updates (slot, value), written after all are computed.
     pending: Vec<(usize, f64)>,
+    /// Per update, what a latched element remembers between its updates: the watched
+    /// input at the previous one (NaN before the first), or 1 once a hold has tripped.
+    memory: Vec<f64>,
 }
 
 /// FNV-1a of the instance path: a stable key for an instance's random stream.
@@ -52,6 +56,7 @@ impl<'p> Held<'p> {
             next: vec![0; plan.discrete.len()],
             rngs,
             pending: Vec::new(),
+            memory: vec![f64::NAN; plan.discrete.len()],
         }
     }
 
@@ -114,11 +119,84 @@ impl<'p> Held<'p> {
                         self.pending.push((slot, mean + sd * z));
                     }
                 }
+                kind => {
+                    let slots = evaluator.slots();
+                    let read = |range: &crate::elab::flat::SlotRange| {
+                        slots.get(range.start as usize).copied().unwrap_or(f64::NAN)
+                    };
+                    let current = read(&update.target);
+                    let memory = &mut self.memory[index];
+                    let value = latched(kind, current, memory, &read);
+                    self.pending.push((update.target.start as usize, value));
+                }
             }
         }
         for &(slot, value) in &self.pending {
             evaluator.hold(slot, value);
         }
         !self.pending.is_empty()
+    }
+}
+
+/// The new value of a latched element's output from its current output, its memory
+/// (updated here) and the signals before this instant's updates.
+fn latched(
+    kind: &DiscreteKind,
+    current: f64,
+    memory: &mut f64,
+    read: &dyn Fn(&crate::elab::flat::SlotRange) -> f64,
+) -> f64 {
+    match kind {
+        DiscreteKind::Trigger { input, level } => {
+            if current == 1.0 || read(input).abs() > *level {
+                1.0
+            } else {
+                0.0
+            }
+        }
+        DiscreteKind::PositiveTrigger { input, level } => {
+            let u = read(input);
+            // NaN before the first update: nothing has risen yet.
+            let rose = u > *memory;
+            *memory = u;
+            if current == 1.0 || (rose && u >= *level) {
+                1.0
+            } else {
+                0.0
+            }
+        }
+        DiscreteKind::Hold { trip, input, level } => {
+            if *memory == 1.0 {
+                return current;
+            }
+            if read(trip).abs() > *level {
+                *memory = 1.0;
+            }
+            read(input)
+        }
+        DiscreteKind::Crossing {
+            input,
+            level,
+            rising,
+            count,
+        } => {
+            let u = read(input);
+            let previous = *memory;
+            *memory = u;
+            let crossed = if *rising {
+                previous < *level && u >= *level
+            } else {
+                previous > *level && u <= *level
+            };
+            match (crossed, *count) {
+                (true, true) => current + 1.0,
+                (true, false) => u,
+                (false, _) => current,
+            }
+        }
+        // Samples and noise are renewed by `Held::apply` itself.
+        DiscreteKind::Sample(_) | DiscreteKind::Uniform { .. } | DiscreteKind::Gaussian { .. } => {
+            current
+        }
     }
 }
