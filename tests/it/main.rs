@@ -15,6 +15,7 @@ mod stdlib_ag;
 mod stdlib_atm;
 mod stdlib_docs;
 mod stdlib_earth;
+mod stdlib_fcs;
 mod stdlib_grv;
 mod stdlib_harness;
 mod support;
