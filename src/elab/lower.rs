@@ -217,11 +217,7 @@ pub fn elaborate_with(
         nodes: Vec::new(),
         diagnostics: Vec::new(),
     };
-    let root_args: Vec<(LocalId, FlatExpr)> = instance
-        .args
-        .iter()
-        .filter_map(|arg| Some((arg.target?, lowering.constant_expr(&arg.value, None)?)))
-        .collect();
+    let root_args = lowering.root_args(instance, root_block);
     lowering.build(root_block, "model".to_string(), &root_args, None, 0);
     if !lowering.diagnostics.is_empty() {
         return Err(lowering.diagnostics);
@@ -377,11 +373,7 @@ pub fn param_units(
         diagnostics: Vec::new(),
     };
     if let Some((instance, root_block)) = instance.and_then(|i| Some((i, i.block?))) {
-        let root_args: Vec<(LocalId, FlatExpr)> = instance
-            .args
-            .iter()
-            .filter_map(|arg| Some((arg.target?, lowering.constant_expr(&arg.value, None)?)))
-            .collect();
+        let root_args = lowering.root_args(instance, root_block);
         lowering.build(root_block, "model".to_string(), &root_args, None, 0);
     }
     paths
@@ -432,6 +424,40 @@ impl Lowering<'_> {
             Some(node) => self.expr(expr, node),
             None => None,
         }
+    }
+
+    /// The arguments of a sim's model instance as flat expressions. What constant folding
+    /// cannot reduce to a number or a vector (a call such as `diag(…)` or `quat_xyzw(…)`,
+    /// a matrix literal) is lowered like any expression, in a scratch node of the root
+    /// block that is dropped again: the arguments name no locals, so the node only lends
+    /// its block. (Dropping such an argument would silently leave the param at its
+    /// default.)
+    fn root_args(&mut self, instance: &Instance, root_block: BlockId) -> Vec<(LocalId, FlatExpr)> {
+        let scratch = self.nodes.len();
+        let locals = self.program.block(root_block).locals.len();
+        self.nodes.push(Node {
+            block: root_block,
+            path: "model".to_string(),
+            params: vec![None; locals],
+            loop_values: HashMap::new(),
+            slots: vec![None; locals],
+            children: Vec::new(),
+            parent: None,
+            filter: None,
+        });
+        let args = instance
+            .args
+            .iter()
+            .filter_map(|arg| {
+                let value = match self.constant_expr(&arg.value, None) {
+                    Some(value) => value,
+                    None => self.expr(&arg.value, scratch)?,
+                };
+                Some((arg.target?, value))
+            })
+            .collect();
+        self.nodes.truncate(scratch);
+        args
     }
 
     /// Known scalar/vector values of a node's params and loop variables, for folding.
@@ -916,7 +942,11 @@ impl Lowering<'_> {
                     None
                 };
                 let expr = match value {
-                    Some(value) => self.constant_expr(value, None),
+                    // A root argument names no locals: what does not fold (a call, a
+                    // matrix literal) is lowered as an expression of the root node.
+                    Some(value) => self
+                        .constant_expr(value, None)
+                        .or_else(|| self.expr(value, 0)),
                     None => local
                         .value
                         .as_ref()
@@ -1666,6 +1696,16 @@ fn constant_values(expr: &FlatExpr) -> Option<Vec<f64>> {
         }
         FlatExpr::Unary(UnaryOp::Neg, inner) => {
             Some(constant_values(inner)?.into_iter().map(|v| -v).collect())
+        }
+        // A component of a constant vector or matrix (`sd = bias.x` for a native param
+        // inside a library block that takes a vector param).
+        FlatExpr::Element(inner, offset) => {
+            Some(vec![*constant_values(inner)?.get(*offset as usize)?])
+        }
+        FlatExpr::Row(inner, row, columns) => {
+            let values = constant_values(inner)?;
+            let start = *row as usize * *columns as usize;
+            Some(values.get(start..start + *columns as usize)?.to_vec())
         }
         FlatExpr::Binary(op, a, b) => {
             let (a, b) = (constant_values(a)?, constant_values(b)?);
