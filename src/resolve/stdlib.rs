@@ -7,6 +7,7 @@ pub const MODULES: &[(&str, &str)] = &[
     ("ag", include_str!("../../stdlib/ag.blk")),
     ("grv", include_str!("../../stdlib/grv.blk")),
     ("atm", include_str!("../../stdlib/atm.blk")),
+    ("srb", include_str!("../../stdlib/srb.blk")),
 ];
 
 /// The source of a library module.

@@ -15,5 +15,6 @@ mod stdlib_atm;
 mod stdlib_docs;
 mod stdlib_grv;
 mod stdlib_harness;
+mod stdlib_srb;
 mod support;
 mod table;
