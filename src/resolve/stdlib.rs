@@ -8,6 +8,7 @@ pub const MODULES: &[(&str, &str)] = &[
     ("grv", include_str!("../../stdlib/grv.blk")),
     ("atm", include_str!("../../stdlib/atm.blk")),
     ("srb", include_str!("../../stdlib/srb.blk")),
+    ("fcs", include_str!("../../stdlib/fcs.blk")),
 ];
 
 /// The source of a library module.

@@ -13,6 +13,7 @@ mod run;
 mod stdlib_ag;
 mod stdlib_atm;
 mod stdlib_docs;
+mod stdlib_fcs_sensors;
 mod stdlib_grv;
 mod stdlib_harness;
 mod stdlib_srb;
