@@ -235,6 +235,9 @@ fn torque_free_axisymmetric_body_nutates_as_the_closed_form() {
         let r = precession.matrix() * c0.transpose() * spin.matrix();
         worst_dcm = worst_dcm.max((row_major(&dcms[i]) - r.transpose()).abs().max());
     }
+    eprintln!(
+        "nutation: worst body rate error {worst_rate:e} rad/s, worst DCM element {worst_dcm:e}"
+    );
     assert!(worst_rate <= 1e-10, "body rates off by {worst_rate:e}");
     assert!(worst_dcm <= 1e-10, "attitude off by {worst_dcm:e}");
 }
@@ -272,6 +275,9 @@ fn torque_free_asymmetric_body_keeps_momentum_and_energy() {
         worst_h = worst_h.max((h - h0).norm() / h0.norm());
         worst_e = worst_e.max((0.5 * w.dot(&(inertia * w)) - energy0).abs() / energy0);
     }
+    eprintln!(
+        "tumbler over 100 s: |H_N - H_N(0)|/|H_N(0)| {worst_h:e}, |T - T(0)|/T(0) {worst_e:e}"
+    );
     assert!(
         worst_h <= 1e-9,
         "inertial angular momentum drifts by {worst_h:e}"
@@ -298,6 +304,9 @@ fn quaternion_keeps_unit_norm_and_the_dcm_is_its_matrix() {
         worst_orthonormal =
             worst_orthonormal.max((c * c.transpose() - Matrix3::identity()).abs().max());
     }
+    eprintln!(
+        "quaternion: norm {worst_norm:e}, DCM vs dcm(q) {worst_dcm:e}, C Cᵀ - I {worst_orthonormal:e}"
+    );
     assert!(worst_norm <= 1e-15, "quaternion norm off by {worst_norm:e}");
     assert!(
         worst_dcm <= 1e-15,
@@ -338,6 +347,7 @@ fn without_renormalization_the_norm_drifts_beyond_the_bound() {
         .column("drift")
         .iter()
         .fold(0.0_f64, |worst, d| worst.max(d.abs()));
+    eprintln!("unnormalized vec4 control: norm drift {worst:e}");
     assert!(worst > 1e-15, "the control does not drift: {worst:e}");
 }
 
