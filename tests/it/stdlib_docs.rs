@@ -82,7 +82,7 @@ fn blk_lib_lists_one_block_per_line_name_first() {
     }
     // Every library at once, and a wrong name.
     let all = String::from_utf8_lossy(&run(&["lib"]).stdout).to_string();
-    for module in ["core", "ag", "grv", "atm"] {
+    for (module, _) in blk::resolve::stdlib::MODULES {
         assert!(
             all.lines().any(|l| l.starts_with(module)),
             "{module} in {all}"
@@ -92,4 +92,89 @@ fn blk_lib_lists_one_block_per_line_name_first() {
     let wrong = run(&["lib", "nope"]);
     assert_eq!(wrong.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&wrong.stderr).contains("ag"));
+}
+
+/// The 52 flight-control elements of the BOOM report (§3.1), in the report's order (the
+/// quantizer and the Euler transformation are one element each in the report, two blocks
+/// and one block with a direction param here).
+const FCS_ELEMENTS: &[&str] = &[
+    "FcsGain",
+    "FcsSum",
+    "FcsMultiply",
+    "FcsSquareRoot",
+    "FcsCube",
+    "FcsAbsoluteValue",
+    "FcsSine",
+    "FcsCosine",
+    "FcsTangent",
+    "FcsArcSine",
+    "FcsArcCosine",
+    "FcsArcTangent",
+    "FcsQuantizationFixedPoint",
+    "FcsQuantizationFloatingPoint",
+    "FcsMagnitudeAndPhase",
+    "FcsRms",
+    "FcsInversion",
+    "FcsExponential",
+    "FcsConstant",
+    "FcsModulo",
+    "FcsTrigger",
+    "FcsSwitch",
+    "FcsPositiveTrigger",
+    "FcsHold",
+    "FcsJitter",
+    "FcsAcceleration",
+    "FcsOneDTableLookupWithInterpolation",
+    "FcsOneDTableLookupWithoutInterpolation",
+    "FcsInertialBodyEulerAngleTransformation",
+    "FcsSingleAxisTransformation",
+    "FcsPolynomialFilter",
+    "FcsStateSpaceFilter",
+    "FcsSigmoid",
+    "FcsAnd",
+    "FcsOr",
+    "FcsNot",
+    "FcsXor",
+    "FcsUniformNoise",
+    "FcsGaussianNoise",
+    "FcsProportionalNavigationGuidance",
+    "FcsSeeker",
+    "FcsPositiveCrossing",
+    "FcsNegativeCrossing",
+    "FcsZeroOrderHold",
+    "FcsGps",
+    "FcsSingleAxisAccelerometer",
+    "FcsThreeAxisAccelerometer",
+    "FcsSingleAxisMagnetometer",
+    "FcsThreeAxisMagnetometer",
+    "FcsSingleAxisRateGyroscope",
+    "FcsThreeAxisRateGyroscope",
+    "FcsSolarSensor",
+    "FcsInertialMeasurementUnit",
+];
+
+#[test]
+fn blk_lib_fcs_lists_every_boom_element_one_per_line_name_first() {
+    let (code, listing, stderr) = super::support::blk(&["lib", "fcs"]);
+    assert_eq!(code, 0, "{stderr}");
+    let names: Vec<&str> = listing
+        .lines()
+        .skip(1)
+        .filter_map(|line| line.split_whitespace().next())
+        .collect();
+    let mut last = 0;
+    for (k, element) in FCS_ELEMENTS.iter().enumerate() {
+        let at = names
+            .iter()
+            .position(|name| name == element)
+            .unwrap_or_else(|| panic!("{element} not in `blk lib fcs`:\n{listing}"));
+        // In the report's order; the sensors (§3.1.41–49, from `FcsGps`) follow the
+        // crossings and the zero-order hold in the file.
+        assert!(at >= last, "{element} out of order");
+        last = if k + 1 < FCS_ELEMENTS.len() && FCS_ELEMENTS[k + 1] == "FcsGps" {
+            0
+        } else {
+            at
+        };
+    }
 }
