@@ -23,7 +23,7 @@ pub enum Primitive {
     /// `FcsPolynomialFilter`: `u` through N(s)/D(s), coefficients in ascending powers of s
     /// (BOOM eq. 80), proper.
     PolynomialFilter,
-    /// `FcsTrigger`: `y` becomes 1 at the first major step where |u| > level, and stays.
+    /// `FcsTrigger`: `y` becomes 1 where |u| first exceeds level (located in the step), and stays.
     Trigger,
     /// `FcsPositiveTrigger`: `y` becomes 1 at the first major step where u >= level and u
     /// rose since the previous major step, and stays.

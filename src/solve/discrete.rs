@@ -29,6 +29,13 @@ pub(super) struct Held<'p> {
     /// Per update, what a latched element remembers between its updates: the watched
     /// input at the previous one (NaN before the first), or 1 once a hold has tripped.
     memory: Vec<f64>,
+    /// Per update, its switching function at its previous update (NaN: none, or it can no
+    /// longer switch); see [`Held::switch_function`].
+    switch_before: Vec<f64>,
+    /// Per update, whether the runner ended this step at its located switching instant,
+    /// where its switching function is zero or just past it: the latch switches there even
+    /// when its condition is strict (`|u| > level`).
+    located: Vec<bool>,
 }
 
 /// FNV-1a of the instance path: a stable key for an instance's random stream.
@@ -57,7 +64,66 @@ impl<'p> Held<'p> {
             rngs,
             pending: Vec::new(),
             memory: vec![f64::NAN; plan.discrete.len()],
+            switch_before: vec![f64::NAN; plan.discrete.len()],
+            located: vec![false; plan.discrete.len()],
         }
+    }
+
+    /// The switching function g of latched update `index` on the signals in `slots`: the
+    /// latch switches where g rises through zero (`|u| - level` for a trigger and a hold's
+    /// trip, `u - level` for a positive trigger and a rising crossing, `level - u` for a
+    /// falling one). `None` for updates that are not latches, have a period, or can no
+    /// longer switch (a tripped trigger or hold).
+    pub(super) fn switch_function(&self, index: usize, slots: &[f64]) -> Option<f64> {
+        let update = self.updates.get(index)?;
+        if update.period > 0.0 {
+            return None;
+        }
+        let read = |range: &crate::elab::flat::SlotRange| {
+            slots.get(range.start as usize).copied().unwrap_or(f64::NAN)
+        };
+        let output = read(&update.target);
+        match &update.kind {
+            DiscreteKind::Trigger { input, level } if output != 1.0 => {
+                Some(read(input).abs() - level)
+            }
+            DiscreteKind::PositiveTrigger { input, level } if output != 1.0 => {
+                Some(read(input) - level)
+            }
+            DiscreteKind::Hold { trip, level, .. } if self.memory[index] != 1.0 => {
+                Some(read(trip).abs() - level)
+            }
+            DiscreteKind::Crossing {
+                input,
+                level,
+                rising,
+                ..
+            } => Some(if *rising {
+                read(input) - level
+            } else {
+                level - read(input)
+            }),
+            _ => None,
+        }
+    }
+
+    /// Say that the step ends at update `index`'s located switching instant.
+    pub(super) fn locate(&mut self, index: usize) {
+        if let Some(located) = self.located.get_mut(index) {
+            *located = true;
+        }
+    }
+
+    /// The latches whose switching function rose through zero since their previous update
+    /// (`slots` are the signals at the end of the step): (update, g then, g now).
+    pub(super) fn switching(&self, slots: &[f64]) -> Vec<(usize, f64, f64)> {
+        (0..self.updates.len())
+            .filter_map(|index| {
+                let before = self.switch_before[index];
+                let after = self.switch_function(index, slots)?;
+                (before < 0.0 && after >= 0.0).then_some((index, before, after))
+            })
+            .collect()
     }
 
     /// The earliest sample instant still to come (periodic updates only).
@@ -126,7 +192,7 @@ impl<'p> Held<'p> {
                     };
                     let current = read(&update.target);
                     let memory = &mut self.memory[index];
-                    let value = latched(kind, current, memory, &read);
+                    let value = latched(kind, current, memory, self.located[index], &read);
                     self.pending.push((update.target.start as usize, value));
                 }
             }
@@ -134,21 +200,33 @@ impl<'p> Held<'p> {
         for &(slot, value) in &self.pending {
             evaluator.hold(slot, value);
         }
+        self.located.iter_mut().for_each(|located| *located = false);
+        // Where each latch stands after this instant, for locating its next switch.
+        for index in 0..self.updates.len() {
+            if self.due(index, t) || self.updates[index].period <= 0.0 {
+                self.switch_before[index] = self
+                    .switch_function(index, evaluator.slots())
+                    .unwrap_or(f64::NAN);
+            }
+        }
         !self.pending.is_empty()
     }
 }
 
 /// The new value of a latched element's output from its current output, its memory
-/// (updated here) and the signals before this instant's updates.
+/// (updated here) and the signals before this instant's updates; `located`: this instant
+/// is the element's located switching instant (its trip level reached).
 fn latched(
     kind: &DiscreteKind,
     current: f64,
     memory: &mut f64,
+    located: bool,
     read: &dyn Fn(&crate::elab::flat::SlotRange) -> f64,
 ) -> f64 {
+    let trips = |u: f64, level: f64| u.abs() > level || (located && u.abs() >= level);
     match kind {
         DiscreteKind::Trigger { input, level } => {
-            if current == 1.0 || read(input).abs() > *level {
+            if current == 1.0 || trips(read(input), *level) {
                 1.0
             } else {
                 0.0
@@ -169,7 +247,7 @@ fn latched(
             if *memory == 1.0 {
                 return current;
             }
-            if read(trip).abs() > *level {
+            if trips(read(trip), *level) {
                 *memory = 1.0;
             }
             read(input)

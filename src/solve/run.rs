@@ -216,22 +216,10 @@ pub fn run_with(
             return Ok(report);
         }
         report.steps += 1;
-        for &start in &plan.unit_quaternions {
-            if let Some(q) = x.get_mut(start..start + 4) {
-                let norm = q
-                    .iter()
-                    .map(|component| component * component)
-                    .sum::<f64>()
-                    .sqrt();
-                if norm > 0.0 {
-                    let scale = 1.0 / norm;
-                    q.iter_mut().for_each(|component| *component *= scale);
-                }
-            }
-        }
+        normalize_quaternions(plan, &mut x);
         // Every signal only where it is logged or a crossing is watched; else only what
         // could fault (the evaluator's `watch`).
-        let on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
+        let mut on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
         // (Held values sample the signals at their instants: those steps see every signal.)
         let evaluated = if on_log || plan.stop_when.is_some() || t >= plan.stop || held.is_due(t) {
             evaluator.evaluate_all(t, &x)
@@ -241,6 +229,48 @@ pub fn run_with(
         if let Err(fault) = evaluated {
             report.end = RunEnd::Fault(fault);
             return Ok(report);
+        }
+        // A latch that switched inside the step (DESIGN §4): end the step at the first
+        // switching instant, located on the dense output, so the latch changes there.
+        let switches = held.switching(evaluator.slots());
+        if !switches.is_empty() {
+            let mut state = vec![0.0; n];
+            let mut first = t;
+            let mut instants = Vec::with_capacity(switches.len());
+            for (index, before, after) in switches {
+                let integrator = &integrator;
+                let evaluator = &mut *evaluator;
+                let held = &held;
+                let mut g = |time: f64| -> Result<f64, Fault> {
+                    integrator.interpolate(time, &mut state);
+                    evaluator
+                        .evaluate_all(time, &state)
+                        .map_err(|fault| Fault::new(fault.message))?;
+                    Ok(held
+                        .switch_function(index, evaluator.slots())
+                        .unwrap_or(after))
+                };
+                let at = locate_crossing(&mut g, t_before, before, t, after, 1e-12)
+                    .map_err(|fault| fault.message)?;
+                first = first.min(at);
+                instants.push((index, at));
+            }
+            for (index, at) in instants {
+                if at == first {
+                    held.locate(index);
+                }
+            }
+            if first < t {
+                integrator.interpolate(first, &mut x);
+                normalize_quaternions(plan, &mut x);
+                t = first;
+                on_log = false;
+            }
+            // The signals at the step's (new) end, for what follows.
+            if let Err(fault) = evaluator.evaluate_all(t, &x) {
+                report.end = RunEnd::Fault(fault);
+                return Ok(report);
+            }
         }
         if let (Some((slot, rising)), Some(before)) = (plan.stop_when, crossing_value) {
             let after = evaluator.slots()[slot];
@@ -322,4 +352,22 @@ pub fn run_with(
         report.rows += 1;
     }
     Ok(report)
+}
+
+/// Renormalize the `quat` states to unit length (after an accepted step, or a step cut at a
+/// switching instant).
+fn normalize_quaternions(plan: &RunPlan, x: &mut [f64]) {
+    for &start in &plan.unit_quaternions {
+        if let Some(q) = x.get_mut(start..start + 4) {
+            let norm = q
+                .iter()
+                .map(|component| component * component)
+                .sum::<f64>()
+                .sqrt();
+            if norm > 0.0 {
+                let scale = 1.0 / norm;
+                q.iter_mut().for_each(|component| *component *= scale);
+            }
+        }
+    }
 }

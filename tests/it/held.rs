@@ -151,3 +151,30 @@ fn each_dispersion_run_draws_its_own_noise_whatever_the_jobs() {
     draws.dedup();
     assert_eq!(draws.len(), 20, "every run has its own draw");
 }
+
+#[test]
+fn latches_switch_at_located_instants_inside_a_step() {
+    let out = temp("switching.csv");
+    let (code, _, stderr) = blk(&[
+        "run",
+        "tests/models/switching.blk",
+        "-o",
+        out.to_str().unwrap_or_default(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let table = rows(&std::fs::read_to_string(&out).expect("written"));
+    let last = table.last().expect("a last row");
+    assert_eq!(last[0], 3.0);
+    // The ramp reaches 0.55 at t = 0.55 s, inside the RK4 step from 0.5 to 0.6 s: each
+    // trigger's output integrates to 3 - 0.55 s (2.4 if it switched at the step's end),
+    // and the hold keeps 10 cos(0.55) (10 cos(0.6) at the step's end). Located to 1e-12 s,
+    // and a constant integrates exactly: 1e-12 relative.
+    let close = |got: f64, want: f64| (got - want).abs() <= 1e-12 * want.abs();
+    assert!(close(last[1], 2.45), "trigger area {}", last[1]);
+    assert!(close(last[2], 2.45), "positive trigger area {}", last[2]);
+    assert!(close(last[3], 10.0 * 0.55f64.cos()), "held {}", last[3]);
+    // sin(2π t) crosses 0.5 upwards at t = 1/12 + k s: the count integrates to
+    // (3 - 1/12) + (2 - 1/12) + (1 - 1/12) = 5.75 s; each instant is located to 1e-12 s,
+    // and regula falsi stops on the far side of the zero, so 3 × 1e-12 s in all.
+    assert!((last[4] - 5.75).abs() <= 3e-12, "count area {}", last[4]);
+}

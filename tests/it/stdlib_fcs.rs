@@ -302,14 +302,19 @@ fn hold_freezes_input_two_at_the_trip() {
     let t = history.column("t");
     let u2 = history.column("u2");
     let held = history.column("held");
+    // The triangle reaches 0.55 at t = 0.55 s, inside the step from 0.5 to 0.6 s: the trip
+    // is located there (to 1e-12 s), so the hold keeps u2(0.55 s) = 10.3025 m, not the
+    // 10.36 m of the step's end. Before, it follows u2 at every major step.
     let trip = t.iter().position(|t| *t > 0.55).expect("a trip");
     for i in 0..t.len() {
-        let expected = if i < trip { u2[i] } else { u2[trip] };
-        assert_eq!(held[i], expected, "hold at {}", t[i]);
+        if i < trip {
+            assert_eq!(held[i], u2[i], "hold at {}", t[i]);
+        } else {
+            close(held[i], 10.3025, 1e-12, &format!("hold at {}", t[i]));
+        }
     }
     // The triangle falls below the level again after 1.45 s: the hold stays frozen.
-    assert_eq!(held[t.len() - 1], u2[trip]);
-    close(u2[trip], 10.36, 1e-14, "u2 at the trip");
+    close(held[t.len() - 1], 10.3025, 1e-12, "hold at the end");
 }
 
 #[test]
@@ -374,11 +379,18 @@ fn crossing_counters_count_each_signal() {
                     };
                     if crossed {
                         total += 1.0;
-                        values[s] = now;
+                        // Taken at the located crossing instant, where the signal is at
+                        // the level (to its slope times 1e-12 s).
+                        values[s] = 0.1;
                     }
                 }
                 let logged = history.column(&format!("{prefix}{}", s + 1))[k];
-                assert_eq!(logged, values[s], "{prefix}{} at step {k}", s + 1);
+                assert!(
+                    (logged - values[s]).abs() <= 1e-10,
+                    "{prefix}{} at step {k}: {logged} vs {}",
+                    s + 1,
+                    values[s]
+                );
             }
             assert_eq!(counts[k], total, "{count} at step {k}");
         }
