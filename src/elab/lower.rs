@@ -755,8 +755,8 @@ impl Lowering<'_> {
                 .sum::<u32>();
         let mut driven: std::collections::HashSet<(usize, LocalId)> =
             std::collections::HashSet::new();
-        let mut pending_warnings: Vec<FlatWarning> = Vec::new();
-        let mut warning_exprs: Vec<FlatExpr> = Vec::new();
+        // `warn when` conditions, given their slots once the signals have theirs.
+        let mut pending_warnings: Vec<(FlatWarning, FlatExpr)> = Vec::new();
         for node in 0..self.nodes.len() {
             let block = self.program.block(self.nodes[node].block);
             let path = self.nodes[node].path.clone();
@@ -813,16 +813,12 @@ impl Lowering<'_> {
                 };
                 match &equation.target {
                     Target::Warn(message) => {
-                        pending_warnings.push(FlatWarning {
+                        let warning = FlatWarning {
                             slot: 0,
                             message: message.clone(),
-                            origin: Origin {
-                                instance: self.nodes[node].path.clone(),
-                                what: "warn when".to_string(),
-                                span: equation.span,
-                            },
-                        });
-                        warning_exprs.push(expr);
+                            origin: origin("warn when".to_string(), equation.span),
+                        };
+                        pending_warnings.push((warning, expr));
                     }
                     Target::Output(local) => {
                         if let Some(slots) = self.nodes[node].slots[local.index()] {
@@ -992,7 +988,7 @@ impl Lowering<'_> {
             .max(state_slots * 2);
         // Each warning's condition gets a slot after the signals.
         let mut warnings = Vec::with_capacity(pending_warnings.len());
-        for (mut warning, expr) in pending_warnings.into_iter().zip(warning_exprs) {
+        for (mut warning, expr) in pending_warnings {
             warning.slot = total as u32;
             total += 1;
             equations.push(FlatEquation {
@@ -1217,6 +1213,8 @@ impl Lowering<'_> {
             };
             let param = |name: &str| self.native_param(index, name).unwrap_or_default();
             let slots = |name: &str| self.native_port(index, name);
+            // The latches' trip level or threshold.
+            let level = || param("level").first().copied().unwrap_or(0.0);
             let Some(target) = slots("y") else { continue };
             let kind = match primitive {
                 super::native::Primitive::ZeroOrderHold => match slots("u") {
@@ -1231,37 +1229,35 @@ impl Lowering<'_> {
                     mean: param("mean"),
                     sd: param("sd"),
                 },
-                super::native::Primitive::Trigger
-                | super::native::Primitive::PositiveTrigger
-                | super::native::Primitive::CrossingCounter
+                super::native::Primitive::Trigger => {
+                    let Some(input) = slots("u") else { continue };
+                    DiscreteKind::Trigger {
+                        input,
+                        level: level(),
+                    }
+                }
+                super::native::Primitive::PositiveTrigger => {
+                    let Some(input) = slots("u") else { continue };
+                    DiscreteKind::PositiveTrigger {
+                        input,
+                        level: level(),
+                    }
+                }
+                super::native::Primitive::CrossingCounter
                 | super::native::Primitive::CrossingValue => {
                     let Some(input) = slots("u") else { continue };
-                    let level = param("level").first().copied().unwrap_or(0.0);
-                    let rising = param("direction").first().copied().unwrap_or(1.0) >= 0.0;
-                    match primitive {
-                        super::native::Primitive::Trigger => DiscreteKind::Trigger { input, level },
-                        super::native::Primitive::PositiveTrigger => {
-                            DiscreteKind::PositiveTrigger { input, level }
-                        }
-                        super::native::Primitive::CrossingCounter => DiscreteKind::Crossing {
-                            input,
-                            level,
-                            rising,
-                            count: true,
-                        },
-                        _ => DiscreteKind::Crossing {
-                            input,
-                            level,
-                            rising,
-                            count: false,
-                        },
+                    DiscreteKind::Crossing {
+                        input,
+                        level: level(),
+                        rising: param("direction").first().copied().unwrap_or(1.0) >= 0.0,
+                        count: primitive == super::native::Primitive::CrossingCounter,
                     }
                 }
                 super::native::Primitive::Hold => match (slots("u1"), slots("u2")) {
                     (Some(trip), Some(input)) => DiscreteKind::Hold {
                         trip,
                         input,
-                        level: param("level").first().copied().unwrap_or(0.0),
+                        level: level(),
                     },
                     _ => continue,
                 },

@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, StandardNormal};
 
 use crate::elab::RunPlan;
-use crate::elab::flat::{DiscreteKind, DiscreteUpdate};
+use crate::elab::flat::{DiscreteKind, DiscreteUpdate, SlotRange};
 use crate::eval::Evaluator;
 
 /// The held values of a run and when they change next.
@@ -79,9 +79,7 @@ impl<'p> Held<'p> {
         if update.period > 0.0 {
             return None;
         }
-        let read = |range: &crate::elab::flat::SlotRange| {
-            slots.get(range.start as usize).copied().unwrap_or(f64::NAN)
-        };
+        let read = |range: &SlotRange| scalar(slots, range);
         let output = read(&update.target);
         match &update.kind {
             DiscreteKind::Trigger { input, level } if output != 1.0 => {
@@ -187,9 +185,7 @@ impl<'p> Held<'p> {
                 }
                 kind => {
                     let slots = evaluator.slots();
-                    let read = |range: &crate::elab::flat::SlotRange| {
-                        slots.get(range.start as usize).copied().unwrap_or(f64::NAN)
-                    };
+                    let read = |range: &SlotRange| scalar(slots, range);
                     let current = read(&update.target);
                     let memory = &mut self.memory[index];
                     let value = latched(kind, current, memory, self.located[index], &read);
@@ -203,14 +199,17 @@ impl<'p> Held<'p> {
         self.located.iter_mut().for_each(|located| *located = false);
         // Where each latch stands after this instant, for locating its next switch.
         for index in 0..self.updates.len() {
-            if self.due(index, t) || self.updates[index].period <= 0.0 {
-                self.switch_before[index] = self
-                    .switch_function(index, evaluator.slots())
-                    .unwrap_or(f64::NAN);
-            }
+            self.switch_before[index] = self
+                .switch_function(index, evaluator.slots())
+                .unwrap_or(f64::NAN);
         }
         !self.pending.is_empty()
     }
+}
+
+/// The scalar at the start of `range` (NaN when out of range).
+fn scalar(slots: &[f64], range: &SlotRange) -> f64 {
+    slots.get(range.start as usize).copied().unwrap_or(f64::NAN)
 }
 
 /// The new value of a latched element's output from its current output, its memory
@@ -221,7 +220,7 @@ fn latched(
     current: f64,
     memory: &mut f64,
     located: bool,
-    read: &dyn Fn(&crate::elab::flat::SlotRange) -> f64,
+    read: &dyn Fn(&SlotRange) -> f64,
 ) -> f64 {
     let trips = |u: f64, level: f64| u.abs() > level || (located && u.abs() >= level);
     match kind {
