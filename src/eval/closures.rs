@@ -314,6 +314,66 @@ fn dot_at<M: Mem + ?Sized>(s: &M, a: usize, b: usize, n: usize) -> f64 {
     sum
 }
 
+/// `t = m v` for an r × k matrix at `m` (row-major) and a k-vector at `v`, row by row as
+/// `kernels::mat_vec` (each row a `kernels::dot`, the matrix element first), each element
+/// written as it is made (`t` overlaps neither input: checked). With `w`, also the dot of
+/// the r-vector at `w` with `t`, in `kernels::dot`'s order, `w` first (`w` does not overlap
+/// `t`: checked by the fusion). Sizes up to 8 columns are unrolled, the vector loaded once.
+#[inline(always)]
+fn mat_vec_at<M: Mem + ?Sized>(
+    s: &mut M,
+    r: usize,
+    k: usize,
+    [m, v, t]: [usize; 3],
+    w: Option<usize>,
+) -> f64 {
+    #[inline(always)]
+    fn fixed<M: Mem + ?Sized, const K: usize>(
+        s: &mut M,
+        r: usize,
+        [m, v, t]: [usize; 3],
+        w: Option<usize>,
+    ) -> f64 {
+        let x = lds::<K, _>(s, v);
+        let mut sum = 0.0;
+        for i in 0..r {
+            let row = m + i * K;
+            let mut y = s.ld(row) * x[0];
+            for (j, xj) in x.iter().enumerate().skip(1) {
+                y += s.ld(row + j) * xj;
+            }
+            s.st(t + i, y);
+            if let Some(w) = w {
+                let term = s.ld(w + i) * y;
+                sum = if i == 0 { term } else { sum + term };
+            }
+        }
+        sum
+    }
+    match k {
+        1 => fixed::<M, 1>(s, r, [m, v, t], w),
+        2 => fixed::<M, 2>(s, r, [m, v, t], w),
+        3 => fixed::<M, 3>(s, r, [m, v, t], w),
+        4 => fixed::<M, 4>(s, r, [m, v, t], w),
+        5 => fixed::<M, 5>(s, r, [m, v, t], w),
+        6 => fixed::<M, 6>(s, r, [m, v, t], w),
+        7 => fixed::<M, 7>(s, r, [m, v, t], w),
+        8 => fixed::<M, 8>(s, r, [m, v, t], w),
+        _ => {
+            let mut sum = 0.0;
+            for i in 0..r {
+                let y = dot_at(s, m + i * k, v, k);
+                s.st(t + i, y);
+                if let Some(w) = w {
+                    let term = s.ld(w + i) * y;
+                    sum = if i == 0 { term } else { sum + term };
+                }
+            }
+            sum
+        }
+    }
+}
+
 /// Record a fault's value in the last slot and make the stop.
 #[cold]
 #[inline(never)]
@@ -1105,8 +1165,14 @@ fn det_closure(n: usize, a: usize, o: usize) -> Closure {
 /// 3-vector and 3×3 operations) are a few instructions each: a run of them is one call.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) enum Micro {
-    /// `[a, b]`: `+ - *`, or `/` checked for a zero divisor.
-    Arith(BinFn, u32, u32, u32),
+    /// `[a, b]`: `a + b`.
+    Add(u32, u32, u32),
+    /// `[a, b]`: `a - b`.
+    Sub(u32, u32, u32),
+    /// `[a, b]`: `a * b`.
+    Mul(u32, u32, u32),
+    /// `[a, b]`: `a / b`, checked for a zero divisor.
+    Div(u32, u32, u32),
     /// `[a, b]`: `a / k` with a constant, non-zero `k` held by value.
     DivK(u32, f64, u32),
     /// `[a, b, c]`: see [`Kind::Arith2`].
@@ -1133,7 +1199,7 @@ pub(super) enum Micro {
     Cross(u32, u32, u32),
     /// `[q]`
     Dcm(u32, u32),
-    /// `[x]`: n is 1, 3 or 4.
+    /// `[x]`: n is 1 to 4.
     Copy(u8, u32, u32),
     /// `[a, b]`: quaternion product.
     Qmul(u32, u32, u32),
@@ -1141,6 +1207,14 @@ pub(super) enum Micro {
     MatVec(u16, u16, u32, u32, u32),
     /// `[a, b]`: n elements, other sizes than 3.
     Dot(u32, u32, u32, u32),
+    /// Made by [`super::fuse`], never by [`Micro::of`]: `x^2, …, x^(n+1)` of one `x`
+    /// (n from 2 to 4) into the outputs in order, with the formulas of `PowInt` (so the
+    /// same bits), the square computed once.
+    Powers(u8, u32, [u32; 4]),
+    /// Made by [`super::fuse`]: `MatVec(r, k)(m, v) -> t` then `Dot(r)(w, t) -> o`, the
+    /// product kept in registers for the dot (and still written to `t`, which others may
+    /// read): `[w, m, v, t]`, then `o`.
+    DotMatVec(u16, u16, [u32; 4], u32),
 }
 
 #[inline(always)]
@@ -1168,9 +1242,11 @@ impl Micro {
         Some(match kind {
             Kind::Bin(BinFn::Div) => match constant(1) {
                 Some(k) if k != 0.0 => Micro::DivK(a?, k, o),
-                _ => Micro::Arith(BinFn::Div, a?, b?, o),
+                _ => Micro::Div(a?, b?, o),
             },
-            Kind::Bin(f) if f.is_arith() => Micro::Arith(f, a?, b?, o),
+            Kind::Bin(BinFn::Add) => Micro::Add(a?, b?, o),
+            Kind::Bin(BinFn::Sub) => Micro::Sub(a?, b?, o),
+            Kind::Bin(BinFn::Mul) => Micro::Mul(a?, b?, o),
             Kind::Arith2(f, g, left) => Micro::Arith2(f, g, left, [a?, b?, c?], o),
             Kind::PowInt(n) => Micro::PowInt(n, a?, o),
             Kind::Map(MapFn::Neg, 1) => Micro::Neg(a?, o),
@@ -1185,7 +1261,7 @@ impl Micro {
             Kind::MatTVec(3, 3) => Micro::MatVec3(true, a?, b?, o),
             Kind::Cross => Micro::Cross(a?, b?, o),
             Kind::Dcm => Micro::Dcm(a?, o),
-            Kind::Copy(n @ (1 | 3 | 4)) => Micro::Copy(n as u8, a?, o),
+            Kind::Copy(n @ 1..=4) => Micro::Copy(n as u8, a?, o),
             Kind::Qmul => Micro::Qmul(a?, b?, o),
             Kind::MatVec(r, k) if r > 0 && k > 0 && r <= 64 && k <= 64 => {
                 Micro::MatVec(r as u16, k as u16, a?, b?, o)
@@ -1226,8 +1302,17 @@ impl Micro {
             }};
         }
         match *self {
-            Micro::Arith(f, a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
-                s.st(o, arith(f, s.ld(a), s.ld(b))?);
+            Micro::Add(a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
+                s.st(o, s.ld(a) + s.ld(b));
+            }),
+            Micro::Sub(a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
+                s.st(o, s.ld(a) - s.ld(b));
+            }),
+            Micro::Mul(a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
+                s.st(o, s.ld(a) * s.ld(b));
+            }),
+            Micro::Div(a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
+                s.st(o, kernels::div(s.ld(a), s.ld(b))?);
             }),
             Micro::DivK(a, k, o) => lanes!((a, 0, 0, o), |a, _b, _c, o| {
                 s.st(o, s.ld(a) / k);
@@ -1330,6 +1415,10 @@ impl Micro {
             Micro::Copy(n, a, o) => lanes!((a, 0, 0, o), |a, _b, _c, o| {
                 match n {
                     1 => s.st(o, s.ld(a)),
+                    2 => {
+                        let x = lds::<2, _>(s, a);
+                        sts(s, o, x);
+                    }
                     3 => {
                         let x = lds::<3, _>(s, a);
                         sts(s, o, x);
@@ -1347,15 +1436,28 @@ impl Micro {
             Micro::MatVec(r, k, m, v, o) => lanes!((m, v, 0, o), |m, v, _c, o| {
                 // Row by row as `kernels::mat_vec` (each row a `kernels::dot`); the output
                 // overlaps no input (checked), so each element is written as it is made.
-                let (r, k) = (r as usize, k as usize);
-                for i in 0..r {
-                    let y = dot_at(s, m + i * k, v, k);
-                    s.st(o + i, y);
-                }
+                mat_vec_at(s, r as usize, k as usize, [m, v, o], None);
             }),
             Micro::Dot(n, a, b, o) => lanes!((a, b, 0, o), |a, b, _c, o| {
                 let n = n as usize;
                 s.st(o, dot_at(s, a, b, n));
+            }),
+            Micro::Powers(n, a, outs) => lanes!((a, 0, 0, 0), |a, _b, _c, _o| {
+                let x = s.ld(a);
+                let x2 = x * x;
+                s.st(outs[0] as usize, x2);
+                s.st(outs[1] as usize, x * x2);
+                if n >= 3 {
+                    s.st(outs[2] as usize, x2 * x2);
+                }
+                if n >= 4 {
+                    s.st(outs[3] as usize, x * (x2 * x2));
+                }
+            }),
+            Micro::DotMatVec(r, k, [w, m, v, t], o) => lanes!((w, m, v, o), |w, m, v, o| {
+                let t = t as usize;
+                let sum = mat_vec_at(s, r as usize, k as usize, [m, v, t], Some(w));
+                s.st(o, sum);
             }),
         }
         Ok(())
@@ -1365,7 +1467,10 @@ impl Micro {
     /// (0: no operand there); position 3 is the output.
     fn operands(&self) -> ([u32; 4], [u32; 4]) {
         match *self {
-            Micro::Arith(_, a, b, o) => ([a, b, 0, o], [1, 1, 0, 1]),
+            Micro::Add(a, b, o)
+            | Micro::Sub(a, b, o)
+            | Micro::Mul(a, b, o)
+            | Micro::Div(a, b, o) => ([a, b, 0, o], [1, 1, 0, 1]),
             Micro::DivK(a, _, o) | Micro::PowInt(_, a, o) | Micro::Neg(a, o) => {
                 ([a, 0, 0, o], [1, 0, 0, 1])
             }
@@ -1385,13 +1490,28 @@ impl Micro {
                 ([m, v, 0, o], [r * k, k, 0, r])
             }
             Micro::Dot(n, a, b, o) => ([a, b, 0, o], [n, n, 0, 1]),
+            // Fused ops are made after batching and are never batched (`repeats`), so
+            // these leave out the outputs that do not fit the four positions.
+            Micro::Powers(_, a, outs) => ([a, 0, 0, outs[0]], [1, 0, 0, 1]),
+            Micro::DotMatVec(r, k, [w, m, v, _], o) => {
+                let (r, k) = (u32::from(r), u32::from(k));
+                ([w, m, v, o], [r, r * k, k, 1])
+            }
         }
+    }
+
+    /// Whether [`super::fuse`] made this micro-op (such ops are never batched).
+    pub(super) fn is_fused(&self) -> bool {
+        matches!(self, Micro::Powers(..) | Micro::DotMatVec(..))
     }
 
     /// The same micro-op on operands at other starts (in the positions of `operands`).
     fn with_operands(&self, [a, b, c, o]: [u32; 4]) -> Micro {
         match *self {
-            Micro::Arith(f, ..) => Micro::Arith(f, a, b, o),
+            Micro::Add(..) => Micro::Add(a, b, o),
+            Micro::Sub(..) => Micro::Sub(a, b, o),
+            Micro::Mul(..) => Micro::Mul(a, b, o),
+            Micro::Div(..) => Micro::Div(a, b, o),
             Micro::DivK(_, k, _) => Micro::DivK(a, k, o),
             Micro::PowInt(n, ..) => Micro::PowInt(n, a, o),
             Micro::Neg(..) => Micro::Neg(a, o),
@@ -1409,6 +1529,8 @@ impl Micro {
             Micro::Qmul(..) => Micro::Qmul(a, b, o),
             Micro::MatVec(r, k, ..) => Micro::MatVec(r, k, a, b, o),
             Micro::Dot(n, ..) => Micro::Dot(n, a, b, o),
+            Micro::Powers(n, _, outs) => Micro::Powers(n, a, outs),
+            Micro::DotMatVec(r, k, [_, _, _, t], _) => Micro::DotMatVec(r, k, [a, b, c, t], o),
         }
     }
 }
@@ -1416,8 +1538,10 @@ impl Micro {
 /// A piece of a tape: one micro-op, or the same `body` for `count` instances laid out at
 /// constant strides (an array of instances), run op by op across the instances.
 #[derive(Clone, Debug, PartialEq)]
-enum Piece {
-    One(Micro),
+pub(super) enum Piece {
+    /// A micro-op, with the index in the tape of the first micro-op it stands for (a fused
+    /// op stands for several, see [`super::fuse`]).
+    One(Micro, u32),
     Batch {
         body: Box<[(Micro, [usize; 4])]>,
         count: usize,
@@ -1434,15 +1558,26 @@ enum Piece {
 /// per op and batch. A fault in a batch re-runs the batch in the original order, so that
 /// the fault reported is the first one in that order.
 pub(super) fn tape(micros: Vec<Micro>) -> Closure {
-    let pieces: Box<[Piece]> = batches(&micros).into();
+    let pieces: Box<[Piece]> = super::fuse::fuse(batches(&micros)).into();
     let micros: Box<[Micro]> = micros.into();
-    if pieces.iter().all(|piece| matches!(piece, Piece::One(_))) {
+    if pieces.iter().all(|piece| matches!(piece, Piece::One(..))) {
+        let (straight, first): (Vec<Micro>, Vec<u32>) = pieces
+            .iter()
+            .filter_map(|piece| match piece {
+                Piece::One(micro, first) => Some((*micro, *first)),
+                Piece::Batch { .. } => None,
+            })
+            .unzip();
+        let (straight, first): (Box<[Micro]>, Box<[u32]>) = (straight.into(), first.into());
         return Box::new(move |s| {
             let done = match <&mut [f64; WIDE]>::try_from(&mut *s) {
-                Ok(wide) => run_straight(&micros, wide),
-                Err(_) => run_straight(&micros, s),
+                Ok(wide) => run_straight(&straight, wide),
+                Err(_) => run_straight(&straight, s),
             };
-            done.map_err(|(code, index)| tape_fault(s, code, index))
+            done.map_err(|(code, index)| {
+                let index = first.get(index).map_or(index, |f| *f as usize);
+                tape_fault(s, code, index)
+            })
         });
     }
     Box::new(move |s| {
@@ -1470,12 +1605,10 @@ fn run_pieces<M: Mem + ?Sized>(
     micros: &[Micro],
     s: &mut M,
 ) -> Result<(), (FaultCode, usize)> {
-    let mut index = 0;
     for piece in pieces {
         match piece {
-            Piece::One(micro) => {
-                micro.run(s).map_err(|code| (code, index))?;
-                index += 1;
+            Piece::One(micro, first) => {
+                micro.run(s).map_err(|code| (code, *first as usize))?;
             }
             Piece::Batch { body, count, first } => {
                 for (micro, stride) in body.iter() {
@@ -1487,7 +1620,6 @@ fn run_pieces<M: Mem + ?Sized>(
                         ));
                     }
                 }
-                index = first + body.len() * count;
             }
         }
     }
@@ -1542,7 +1674,7 @@ fn batches(micros: &[Micro]) -> Vec<Piece> {
                 p += period * count;
             }
             None => {
-                pieces.push(Piece::One(micros[p]));
+                pieces.push(Piece::One(micros[p], p as u32));
                 p += 1;
             }
         }
@@ -1553,6 +1685,9 @@ fn batches(micros: &[Micro]) -> Vec<Piece> {
 /// How many times the first `period` micro-ops repeat from the start of `micros`, each time
 /// the same ops on operands moved by the same strides.
 fn repeats(micros: &[Micro], period: usize) -> usize {
+    if micros[..period].iter().any(Micro::is_fused) {
+        return 1;
+    }
     let shape = |m: &Micro| m.with_operands([0; 4]);
     let stride = |k: usize| -> [i64; 4] {
         let (a, _) = micros[k].operands();

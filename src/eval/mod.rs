@@ -17,6 +17,7 @@
 
 mod closures;
 pub mod compile;
+mod fuse;
 pub mod kernels;
 pub mod native;
 pub mod tree;

@@ -1890,3 +1890,57 @@ fn ballistic_matches_the_native_reference_and_the_oracle() {
         x0[i] * (1.0 + 0.01 * rng.range(-1.0, 1.0)) + 0.01 * rng.range(-1.0, 1.0)
     });
 }
+
+/// The fused micro-ops (`fuse.rs`): powers of one base, a dot of a matrix-vector product
+/// and adjacent copies give the oracle's bits, and a fault after them is still reported at
+/// the equation that faulted, not at one that was fused before it.
+#[test]
+fn fused_micro_ops_agree_with_the_oracle_and_keep_fault_origins() {
+    let (mut b, s) = Builder::new(&[("x", Shape::Scalar), ("v", Shape::Vector(5))]);
+    let x = || s[0].clone();
+    let powers: Vec<FlatExpr> = (2..=5)
+        .map(|n| b.signal(&format!("x{n}"), Shape::Scalar, pow(x(), k(f64::from(n)))))
+        .collect();
+    let m = km(
+        &[
+            1.5, 0.0, -2.0, 0.25, 3.0, 0.0, 7.0, 0.0, -1.0, 0.5, 2.0, 1.0, 0.0, 0.0, -4.0,
+        ],
+        3,
+        5,
+    );
+    let weights = b.signal(
+        "weights",
+        Shape::Vector(3),
+        cat(powers[..3].to_vec(), Shape::Vector(3)),
+    );
+    let dotted = b.signal(
+        "dotted",
+        Shape::Scalar,
+        call(Builtin::Dot, vec![weights, mul(m, s[1].clone())]),
+    );
+    let copied = b.signal(
+        "copied",
+        Shape::Vector(4),
+        cat(
+            vec![
+                el(s[1].clone(), 0),
+                el(s[1].clone(), 1),
+                el(s[1].clone(), 2),
+                k(0.0),
+            ],
+            Shape::Vector(4),
+        ),
+    );
+    let bad = b.signal("bad", Shape::Scalar, div(dotted, sub(x(), k(1.0))));
+    b.der(0, add(bad, add(powers[3].clone(), el(copied, 2))));
+    b.der(1, mul(x(), s[1].clone()));
+    let model = b.build();
+    assert_same(&model, 200, 7, |rng, _| rng.range(-3.0, 3.0));
+    let fault = both_fault(&model, &[1.0, 0.5, -1.0, 2.0, 0.25, 4.0]);
+    assert!(fault.message.contains("division by zero"), "{fault}");
+    assert_eq!(
+        fault.origin.as_ref().map(|o| o.what.as_str()),
+        Some("bad"),
+        "{fault}"
+    );
+}
