@@ -1215,6 +1215,10 @@ pub(super) enum Micro {
     /// product kept in registers for the dot (and still written to `t`, which others may
     /// read): `[w, m, v, t]`, then `o`.
     DotMatVec(u16, u16, [u32; 4], u32),
+    /// `[xs, ys, x, hint]`: a table lookup on n breakpoints, as [`kernels::interp`],
+    /// starting from the interval kept in the `hint` slot (made by the compiler, which
+    /// knows that slot; never batched, since the hint is written).
+    Interp(u32, [u32; 4], u32),
 }
 
 #[inline(always)]
@@ -1454,6 +1458,19 @@ impl Micro {
                     s.st(outs[3] as usize, x * (x2 * x2));
                 }
             }),
+            Micro::Interp(n, [xs, ys, x, hint], o) => lanes!((xs, ys, x, o), |xs, ys, x, o| {
+                let hint = hint as usize;
+                let mut last = s.ld(hint) as usize;
+                let y = kernels::interp_by(
+                    n as usize,
+                    |i| s.ld(xs + i),
+                    |i| s.ld(ys + i),
+                    s.ld(x),
+                    &mut last,
+                );
+                s.st(hint, last as f64);
+                s.st(o, y);
+            }),
             Micro::DotMatVec(r, k, [w, m, v, t], o) => lanes!((w, m, v, o), |w, m, v, o| {
                 let t = t as usize;
                 let sum = mat_vec_at(s, r as usize, k as usize, [m, v, t], Some(w));
@@ -1493,6 +1510,7 @@ impl Micro {
             // Fused ops are made after batching and are never batched (`repeats`), so
             // these leave out the outputs that do not fit the four positions.
             Micro::Powers(_, a, outs) => ([a, 0, 0, outs[0]], [1, 0, 0, 1]),
+            Micro::Interp(n, [xs, ys, x, _], o) => ([xs, ys, x, o], [n, n, 1, 1]),
             Micro::DotMatVec(r, k, [w, m, v, _], o) => {
                 let (r, k) = (u32::from(r), u32::from(k));
                 ([w, m, v, o], [r, r * k, k, 1])
@@ -1500,9 +1518,13 @@ impl Micro {
         }
     }
 
-    /// Whether [`super::fuse`] made this micro-op (such ops are never batched).
-    pub(super) fn is_fused(&self) -> bool {
-        matches!(self, Micro::Powers(..) | Micro::DotMatVec(..))
+    /// Whether the micro-op is left out of batches: those [`super::fuse`] made (it runs
+    /// after batching) and those that write more than their output (a lookup's hint).
+    pub(super) fn unbatchable(&self) -> bool {
+        matches!(
+            self,
+            Micro::Powers(..) | Micro::DotMatVec(..) | Micro::Interp(..)
+        )
     }
 
     /// The same micro-op on operands at other starts (in the positions of `operands`).
@@ -1531,6 +1553,7 @@ impl Micro {
             Micro::Dot(n, ..) => Micro::Dot(n, a, b, o),
             Micro::Powers(n, _, outs) => Micro::Powers(n, a, outs),
             Micro::DotMatVec(r, k, [_, _, _, t], _) => Micro::DotMatVec(r, k, [a, b, c, t], o),
+            Micro::Interp(n, [_, _, _, hint], _) => Micro::Interp(n, [a, b, c, hint], o),
         }
     }
 }
@@ -1557,8 +1580,15 @@ pub(super) enum Piece {
 /// instance reads only its own values and what precedes the run; checked) for one dispatch
 /// per op and batch. A fault in a batch re-runs the batch in the original order, so that
 /// the fault reported is the first one in that order.
-pub(super) fn tape(micros: Vec<Micro>) -> Closure {
+pub(super) fn tape(micros: Vec<Micro>) -> (Closure, usize) {
     let pieces: Box<[Piece]> = super::fuse::fuse(batches(&micros)).into();
+    let dispatches = pieces
+        .iter()
+        .map(|piece| match piece {
+            Piece::One(..) => 1,
+            Piece::Batch { body, .. } => body.len(),
+        })
+        .sum();
     let micros: Box<[Micro]> = micros.into();
     if pieces.iter().all(|piece| matches!(piece, Piece::One(..))) {
         let (straight, first): (Vec<Micro>, Vec<u32>) = pieces
@@ -1569,7 +1599,7 @@ pub(super) fn tape(micros: Vec<Micro>) -> Closure {
             })
             .unzip();
         let (straight, first): (Box<[Micro]>, Box<[u32]>) = (straight.into(), first.into());
-        return Box::new(move |s| {
+        let closure: Closure = Box::new(move |s| {
             let done = match <&mut [f64; WIDE]>::try_from(&mut *s) {
                 Ok(wide) => run_straight(&straight, wide),
                 Err(_) => run_straight(&straight, s),
@@ -1579,14 +1609,16 @@ pub(super) fn tape(micros: Vec<Micro>) -> Closure {
                 tape_fault(s, code, index)
             })
         });
+        return (closure, dispatches);
     }
-    Box::new(move |s| {
+    let closure: Closure = Box::new(move |s| {
         let done = match <&mut [f64; WIDE]>::try_from(&mut *s) {
             Ok(wide) => run_pieces(&pieces, &micros, wide),
             Err(_) => run_pieces(&pieces, &micros, s),
         };
         done.map_err(|(code, index)| tape_fault(s, code, index))
-    })
+    });
+    (closure, dispatches)
 }
 
 /// Run `micros` in order; a fault stops at the micro-op of that index.
@@ -1685,7 +1717,7 @@ fn batches(micros: &[Micro]) -> Vec<Piece> {
 /// How many times the first `period` micro-ops repeat from the start of `micros`, each time
 /// the same ops on operands moved by the same strides.
 fn repeats(micros: &[Micro], period: usize) -> usize {
-    if micros[..period].iter().any(Micro::is_fused) {
+    if micros[..period].iter().any(Micro::unbatchable) {
         return 1;
     }
     let shape = |m: &Micro| m.with_operands([0; 4]);

@@ -61,6 +61,9 @@ pub struct CompileStats {
     pub derivative_steps: usize,
     /// Ops run per derivative evaluation (a tape's micro-ops counted one by one).
     pub derivative_ops: usize,
+    /// Dispatches per derivative evaluation: closures and a tape's micro-ops once fused
+    /// (`fuse.rs`), a batch counting one per op of its body.
+    pub derivative_dispatches: usize,
     /// Closures of the whole model (`evaluate_all`).
     pub all_steps: usize,
     /// Ops of the whole model (a tape's micro-ops counted one by one).
@@ -150,6 +153,7 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
         ops: layout.live.iter().filter(|l| **l).count(),
         derivative_steps: cone_program.steps.len(),
         derivative_ops: cone_program.micro_ops,
+        derivative_dispatches: cone_program.dispatches,
         all_steps: all.steps.len(),
         all_ops: all.micro_ops,
         watch_steps: watch.steps.len(),
@@ -397,6 +401,8 @@ struct Program {
     tape_origin: Vec<Vec<Item>>,
     /// Ops run when no branch is skipped (a tape counts its micro-ops).
     micro_ops: usize,
+    /// Dispatches when no branch is skipped (see [`CompileStats::derivative_dispatches`]).
+    dispatches: usize,
     guards: usize,
     /// What each step does, for [`CompiledModel::listing`].
     notes: Vec<Note>,
@@ -1583,7 +1589,9 @@ impl Layout {
             .iter()
             .any(|(spec, _)| matches!(spec, Spec::Guard(..)));
         let mut run: Vec<(Micro, Item, Note)> = Vec::new();
+        let mut dispatches = 0;
         let flush = |run: &mut Vec<(Micro, Item, Note)>,
+                     dispatches: &mut usize,
                      steps: &mut Vec<Closure>,
                      origin: &mut Vec<Item>,
                      tape_origin: &mut Vec<Vec<Item>>,
@@ -1602,7 +1610,9 @@ impl Layout {
             origin.push(items[0]);
             tape_origin.push(items);
             notes.push(Note::Tape(parts));
-            steps.push(closures::tape(micros));
+            let (tape, count) = closures::tape(micros);
+            *dispatches += count;
+            steps.push(tape);
         };
         let mut micros = Vec::new();
         for (spec, item) in &emitter.specs {
@@ -1616,6 +1626,7 @@ impl Layout {
             }
             flush(
                 &mut run,
+                &mut dispatches,
                 &mut steps,
                 &mut origin,
                 &mut tape_origin,
@@ -1648,9 +1659,11 @@ impl Layout {
                 }
             };
             steps.push(step);
+            dispatches += 1;
         }
         flush(
             &mut run,
+            &mut dispatches,
             &mut steps,
             &mut origin,
             &mut tape_origin,
@@ -1664,6 +1677,7 @@ impl Layout {
             guards,
             notes,
             micro_ops,
+            dispatches,
         })
     }
 
@@ -1704,13 +1718,34 @@ impl Layout {
         match *spec {
             Spec::Op(id) => {
                 let op = &lw.ops[id];
-                if matches!(op.kind, Kind::Concat(_)) || op.kind.aux_len() > 0 {
+                let lookup = matches!(op.kind, Kind::Interp(_));
+                if matches!(op.kind, Kind::Concat(_)) || (op.kind.aux_len() > 0 && !lookup) {
                     return Ok(None);
                 }
                 let out = self.out[id];
                 let args: Vec<usize> = op.args.iter().map(|a| self.slot(*a)).collect();
-                let constant = |i: usize| op.args.get(i).and_then(|a| lw.const_scalar(*a));
-                let Some(micro) = Micro::of(op.kind, &args, out, &constant) else {
+                let micro = if let Kind::Interp(n) = op.kind {
+                    // The lookup's interval hint is its one working slot.
+                    let aux = self.aux[id];
+                    self.check(&[], (aux, 1), true)?;
+                    let slot = |i: usize| args.get(i).and_then(|a| u32::try_from(*a).ok());
+                    match (
+                        slot(0),
+                        slot(1),
+                        slot(2),
+                        u32::try_from(aux),
+                        u32::try_from(out),
+                    ) {
+                        (Some(xs), Some(ys), Some(x), Ok(hint), Ok(o)) => {
+                            Some(Micro::Interp(n, [xs, ys, x, hint], o))
+                        }
+                        _ => None,
+                    }
+                } else {
+                    let constant = |i: usize| op.args.get(i).and_then(|a| lw.const_scalar(*a));
+                    Micro::of(op.kind, &args, out, &constant)
+                };
+                let Some(micro) = micro else {
                     return Ok(None);
                 };
                 let inputs: Vec<(usize, usize)> = op

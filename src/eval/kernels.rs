@@ -752,30 +752,43 @@ pub fn quat_of_dcm(c: &[f64; 9]) -> [f64; 4] {
 #[inline]
 pub fn interp(xs: &[f64], ys: &[f64], x: f64, hint: &mut usize) -> f64 {
     let n = xs.len().min(ys.len());
+    interp_by(n, |i| xs[i], |i| ys[i], x, hint)
+}
+
+/// [`interp`] on `n` breakpoints read through `xs` and `ys` (for the compiled evaluator,
+/// which reads them from its slots one at a time): the same steps and the same bits.
+#[inline(always)]
+pub(crate) fn interp_by(
+    n: usize,
+    xs: impl Fn(usize) -> f64,
+    ys: impl Fn(usize) -> f64,
+    x: f64,
+    hint: &mut usize,
+) -> f64 {
     if n == 0 {
         return f64::NAN;
     }
     if x.is_nan() {
         return f64::NAN;
     }
-    if n == 1 || x <= xs[0] {
+    if n == 1 || x <= xs(0) {
         *hint = 0;
-        return ys[0];
+        return ys(0);
     }
-    if x >= xs[n - 1] {
+    if x >= xs(n - 1) {
         *hint = n - 2;
-        return ys[n - 1];
+        return ys(n - 1);
     }
     let mut i = (*hint).min(n - 2);
     // x > xs[0], so this stops at i = 0 at the latest.
-    while i > 0 && x < xs[i] {
+    while i > 0 && x < xs(i) {
         i -= 1;
     }
     // x < xs[n-1], so this stops at i = n-2 at the latest.
-    while i + 2 < n && x >= xs[i + 1] {
+    while i + 2 < n && x >= xs(i + 1) {
         i += 1;
     }
     *hint = i;
-    let (x0, x1, y0, y1) = (xs[i], xs[i + 1], ys[i], ys[i + 1]);
+    let (x0, x1, y0, y1) = (xs(i), xs(i + 1), ys(i), ys(i + 1));
     y0 + (x - x0) / (x1 - x0) * (y1 - y0)
 }

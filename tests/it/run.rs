@@ -223,11 +223,12 @@ fn the_benchmark_model_ends_on_the_reference_state() {
     );
     let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
     // The closure budget (DESIGN §6; the figures are in ARCHITECTURE.md): the derivative
-    // cone is two tapes around the table lookup.
+    // cone is one tape, the table lookup included, of 46 micro-ops that fuse into 36.
     let stats = compiled.stats();
     println!("{stats:?}\n{}", compiled.listing());
-    assert!(stats.derivative_steps <= 3, "{stats:?}");
+    assert_eq!(stats.derivative_steps, 1, "{stats:?}");
     assert!(stats.derivative_ops <= 46, "{stats:?}");
+    assert!(stats.derivative_dispatches <= 36, "{stats:?}");
     assert_eq!(stats.watch_steps, 0, "{stats:?}");
     let (report, rows) = rows(&mut compiled, &elaborated);
     assert_eq!(report.steps, 60_000);
