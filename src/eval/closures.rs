@@ -1717,10 +1717,15 @@ fn batches(micros: &[Micro]) -> Vec<Piece> {
 /// How many times the first `period` micro-ops repeat from the start of `micros`, each time
 /// the same ops on operands moved by the same strides.
 fn repeats(micros: &[Micro], period: usize) -> usize {
-    if micros[..period].iter().any(Micro::unbatchable) {
+    let shape = |m: &Micro| m.with_operands([0; 4]);
+    // Cheap refusals first (this runs for every position and period when a tape is made):
+    // a batch needs four instances, and the next instance starts with the same op.
+    if micros.len() < 4 * period
+        || shape(&micros[period]) != shape(&micros[0])
+        || micros[..period].iter().any(Micro::unbatchable)
+    {
         return 1;
     }
-    let shape = |m: &Micro| m.with_operands([0; 4]);
     let stride = |k: usize| -> [i64; 4] {
         let (a, _) = micros[k].operands();
         let (b, _) = micros[period + k].operands();
