@@ -149,6 +149,25 @@ pub struct FlatModel {
     /// The `warn when` conditions: each an equation (in `equations`) that writes 1 to its
     /// slot while the condition holds, 0 otherwise.
     pub warnings: Vec<FlatWarning>,
+    /// The modes: the comparisons in the `if` conditions of the derivative cone, each read
+    /// by the `if` from a held slot that changes only between major steps (`elab::modes`).
+    pub modes: Vec<FlatMode>,
+}
+
+/// A mode of the derivative cone: a comparison of an `if` condition, frozen between
+/// major steps (the runner renews it as [`DiscreteKind::Mode`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlatMode {
+    /// The held slot the `if` reads (a boolean, 0 or 1); no equation writes it, an initial
+    /// equation sets it at t0.
+    pub slot: u32,
+    /// The slot of the comparison (a boolean), evaluated on the signals.
+    pub cond: u32,
+    /// The slot of its switching function: positive where the comparison holds, negative
+    /// where it does not (`a - b` for `a > b` and `a >= b`, `b - a` for `<` and `<=`).
+    pub switching: u32,
+    /// The equation whose `if` it freezes.
+    pub origin: Origin,
 }
 
 /// A run-time warning of a block instance (`warn when cond, "message"`).
@@ -233,5 +252,14 @@ pub enum DiscreteKind {
         rising: bool,
         /// Count the crossings (true) or hold the input's value at the latest one.
         count: bool,
+    },
+    /// A mode ([`FlatMode`]): the value of the comparison in `cond`, renewed after every
+    /// accepted major step; where `switching` changes sign inside a step, the runner ends
+    /// the step at the located zero and the mode flips there.
+    Mode {
+        /// The comparison (a boolean slot).
+        cond: SlotRange,
+        /// Its switching function (positive where the comparison holds).
+        switching: SlotRange,
     },
 }

@@ -344,11 +344,29 @@ pub fn elaborate_with(
             .map(|state| state.slots.start as usize)
             .collect(),
         records: recorded,
-        discrete: lowering.discrete_updates(),
+        discrete: lowering
+            .discrete_updates()
+            .into_iter()
+            .chain(model.modes.iter().map(mode_update))
+            .collect(),
         stream: 0,
         warnings: model.warnings.clone(),
     };
     Ok(Elaborated { model, plan })
+}
+
+/// The held update that renews a mode after every accepted major step.
+fn mode_update(mode: &FlatMode) -> DiscreteUpdate {
+    let slot = |start: u32, shape: Shape| SlotRange { start, shape };
+    DiscreteUpdate {
+        target: slot(mode.slot, Shape::Bool),
+        kind: DiscreteKind::Mode {
+            cond: slot(mode.cond, Shape::Bool),
+            switching: slot(mode.switching, Shape::Scalar),
+        },
+        period: 0.0,
+        origin: mode.origin.clone(),
+    }
 }
 
 /// The unit text (as log columns show it) of each param path of a sim's model, `""` when
@@ -1001,7 +1019,8 @@ impl Lowering<'_> {
             });
             warnings.push(warning);
         }
-        let equations = order(equations, state_slots * 2);
+        let mut equations = order(equations, state_slots * 2);
+        let modes = super::modes::freeze(&mut equations, &mut initial, state_slots, &mut total);
         let (equations, initial, initial_order) = initial_order(equations, initial, state_slots);
         FlatModel {
             slot_count: total,
@@ -1012,6 +1031,7 @@ impl Lowering<'_> {
             initial_order,
             signals,
             warnings,
+            modes,
         }
     }
 
@@ -1813,7 +1833,7 @@ fn slot_count_of(states: &[FlatSignal]) -> usize {
 }
 
 /// The slots an expression reads.
-fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
+pub(super) fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
     let mut stack = vec![expr];
     while let Some(expr) = stack.pop() {
         match expr {

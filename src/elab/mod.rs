@@ -9,6 +9,7 @@
 pub mod dispersion;
 pub mod flat;
 mod lower;
+mod modes;
 pub mod native;
 mod native_fn;
 

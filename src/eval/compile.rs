@@ -348,7 +348,8 @@ impl Evaluator for CompiledModel {
 /// fault lies in the derivative cone (the next derivative evaluation finds its fault at the
 /// same time and state); else every equation that can fault and what it reads, so that the
 /// first fault in equation order is the one `evaluate_all` would report. The conditions of
-/// `warn when` (and what they read) are always in it: the runner reads them at every step.
+/// `warn when` and the modes' comparisons and switching functions (and what they read) are
+/// always in it: the runner reads them at every step.
 fn watch_set(model: &FlatModel, lw: &Lowerer, roots: &[Val], cone: &[bool]) -> Vec<usize> {
     // Ops are made after their operands, so one pass in id order propagates.
     let mut can_fault = vec![false; lw.ops.len()];
@@ -359,8 +360,11 @@ fn watch_set(model: &FlatModel, lw: &Lowerer, roots: &[Val], cone: &[bool]) -> V
                 .iter()
                 .any(|a| a.op().is_some_and(|a| a < id && can_fault[a]));
     }
-    // A warning's condition is read after every accepted step, like what can fault.
-    let warned: std::collections::HashSet<u32> = model.warnings.iter().map(|w| w.slot).collect();
+    // A warning's condition is read after every accepted step, like what can fault, and
+    // so are the modes' comparisons and switching functions.
+    let warned: std::collections::HashSet<u32> = (model.warnings.iter().map(|w| w.slot))
+        .chain(model.modes.iter().flat_map(|m| [m.cond, m.switching]))
+        .collect();
     let seeds: Vec<bool> = roots
         .iter()
         .zip(&model.equations)

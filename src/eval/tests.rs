@@ -234,6 +234,7 @@ impl Builder {
             initial_order: order,
             signals: self.states,
             warnings: Vec::new(),
+            modes: Vec::new(),
         }
     }
 }

@@ -1,10 +1,15 @@
-//! Held values between major steps (DESIGN §4): zero-order holds, sampled noise and the
-//! latched BOOM elements (triggers, hold, crossing counters).
+//! Held values between major steps (DESIGN §4): zero-order holds, sampled noise, the
+//! latched BOOM elements (triggers, hold, crossing counters) and the modes of the
+//! derivative cone's `if` conditions (`elab::modes`).
 //!
 //! In: the plan's [`DiscreteUpdate`]s. The runner asks for the next sample instant (it
 //! ends a major step there) and, after each accepted step, applies the updates due then:
 //! all new values are computed from the signals before any is written, then written into
 //! the evaluator's held slots. Minor (integrator stage) evaluations never see a change.
+//! A mode takes its comparison's value at every update, except at the instant the runner
+//! located its switch, where it flips whatever the comparison says (the comparison may be
+//! just short of switching there); after the updates, [`Held::settle`] renews the modes
+//! whose comparisons read other held values that just changed, until none changes.
 //! Noise draws come from one `ChaCha8Rng` per update, seeded from the sim's seed and the
 //! instance path and set to the run's stream: the same seed, run index and model give the
 //! same numbers on any machine and thread count.
@@ -36,6 +41,9 @@ pub(super) struct Held<'p> {
     /// where its switching function is zero or just past it: the latch switches there even
     /// when its condition is strict (`|u| > level`).
     located: Vec<bool>,
+    /// Per update, the instant of its latest located switch (NaN: none yet), for the
+    /// runner's guard against chattering.
+    located_at: Vec<f64>,
 }
 
 /// FNV-1a of the instance path: a stable key for an instance's random stream.
@@ -66,14 +74,16 @@ impl<'p> Held<'p> {
             memory: vec![f64::NAN; plan.discrete.len()],
             switch_before: vec![f64::NAN; plan.discrete.len()],
             located: vec![false; plan.discrete.len()],
+            located_at: vec![f64::NAN; plan.discrete.len()],
         }
     }
 
     /// The switching function g of latched update `index` on the signals in `slots`: the
     /// latch switches where g rises through zero (`|u| - level` for a trigger and a hold's
     /// trip, `u - level` for a positive trigger and a rising crossing, `level - u` for a
-    /// falling one). `None` for updates that are not latches, have a period, or can no
-    /// longer switch (a tripped trigger or hold).
+    /// falling one; for a mode, positive where its comparison disagrees with it, with the
+    /// magnitude of the comparison's switching function). `None` for updates that are not
+    /// latches or modes, have a period, or can no longer switch (a tripped trigger or hold).
     pub(super) fn switch_function(&self, index: usize, slots: &[f64]) -> Option<f64> {
         let update = self.updates.get(index)?;
         if update.period > 0.0 {
@@ -101,6 +111,17 @@ impl<'p> Held<'p> {
             } else {
                 level - read(input)
             }),
+            DiscreteKind::Mode { cond, switching } => {
+                // Never zero: the sign is the comparison's, so that a zero of the switching
+                // function counts on the side the comparison puts it (`>=` or `>`).
+                let magnitude = read(switching).abs().clamp(f64::MIN_POSITIVE, f64::MAX);
+                let holds = read(cond) != 0.0;
+                Some(if holds == (output != 0.0) {
+                    -magnitude
+                } else {
+                    magnitude
+                })
+            }
             _ => None,
         }
     }
@@ -110,6 +131,11 @@ impl<'p> Held<'p> {
         if let Some(located) = self.located.get_mut(index) {
             *located = true;
         }
+    }
+
+    /// The instant of update `index`'s latest located switch (NaN: none yet).
+    pub(super) fn located_at(&self, index: usize) -> f64 {
+        self.located_at.get(index).copied().unwrap_or(f64::NAN)
     }
 
     /// The latches whose switching function rose through zero since their previous update
@@ -141,9 +167,12 @@ impl<'p> Held<'p> {
             || t >= self.start + self.next[index] as f64 * period - 1e-9 * t.abs().max(1.0)
     }
 
-    /// Whether an update is due at `t`.
+    /// Whether an update that samples the signals is due at `t` (the modes are not counted:
+    /// they read only their own slots, which `Evaluator::watch` evaluates).
     pub(super) fn is_due(&self, t: f64) -> bool {
-        (0..self.updates.len()).any(|index| self.due(index, t))
+        (0..self.updates.len()).any(|index| {
+            !matches!(self.updates[index].kind, DiscreteKind::Mode { .. }) && self.due(index, t)
+        })
     }
 
     /// Apply the updates due at `t` (the end of an accepted step, or the start); true when
@@ -183,6 +212,19 @@ impl<'p> Held<'p> {
                         self.pending.push((slot, mean + sd * z));
                     }
                 }
+                DiscreteKind::Mode { cond, .. } => {
+                    let slots = evaluator.slots();
+                    let current = scalar(slots, &update.target);
+                    let value = if self.located[index] {
+                        1.0 - current
+                    } else {
+                        f64::from(scalar(slots, cond) != 0.0)
+                    };
+                    // Only a change counts (the caller re-evaluates after any update).
+                    if value != current {
+                        self.pending.push((update.target.start as usize, value));
+                    }
+                }
                 kind => {
                     let slots = evaluator.slots();
                     let read = |range: &SlotRange| scalar(slots, range);
@@ -196,14 +238,53 @@ impl<'p> Held<'p> {
         for &(slot, value) in &self.pending {
             evaluator.hold(slot, value);
         }
-        self.located.iter_mut().for_each(|located| *located = false);
-        // Where each latch stands after this instant, for locating its next switch.
-        for index in 0..self.updates.len() {
-            self.switch_before[index] = self
-                .switch_function(index, evaluator.slots())
-                .unwrap_or(f64::NAN);
+        for (located, at) in self.located.iter_mut().zip(&mut self.located_at) {
+            if *located {
+                *at = t;
+            }
+            *located = false;
+        }
+        self.remember(evaluator.slots());
+        !self.pending.is_empty()
+    }
+
+    /// After [`Held::apply`] changed held values and the caller re-evaluated the signals:
+    /// set each mode to its comparison where they differ (a comparison that reads another
+    /// mode or held value), except the modes that switched at their located instant `t`.
+    /// True when any changed: the caller re-evaluates and asks again (the modes depend on
+    /// each other without a cycle, as the signals do, so this ends).
+    pub(super) fn settle(&mut self, t: f64, evaluator: &mut dyn Evaluator) -> bool {
+        self.pending.clear();
+        for (index, update) in self.updates.iter().enumerate() {
+            let DiscreteKind::Mode { cond, .. } = &update.kind else {
+                continue;
+            };
+            if self.located_at[index] == t {
+                continue;
+            }
+            let slots = evaluator.slots();
+            let value = f64::from(scalar(slots, cond) != 0.0);
+            if value != scalar(slots, &update.target) {
+                self.pending.push((update.target.start as usize, value));
+            }
+        }
+        for &(slot, value) in &self.pending {
+            evaluator.hold(slot, value);
         }
         !self.pending.is_empty()
+    }
+
+    /// Where each latch and mode stands after this instant (`slots`: the signals), for
+    /// locating its next switch.
+    pub(super) fn remember(&mut self, slots: &[f64]) {
+        for index in 0..self.updates.len() {
+            self.switch_before[index] = self.switch_function(index, slots).unwrap_or(f64::NAN);
+        }
+    }
+
+    /// Number of updates.
+    pub(super) fn len(&self) -> usize {
+        self.updates.len()
     }
 }
 
@@ -271,9 +352,10 @@ fn latched(
                 (false, _) => current,
             }
         }
-        // Samples and noise are renewed by `Held::apply` itself.
-        DiscreteKind::Sample(_) | DiscreteKind::Uniform { .. } | DiscreteKind::Gaussian { .. } => {
-            current
-        }
+        // Samples, noise and modes are renewed by `Held::apply` itself.
+        DiscreteKind::Sample(_)
+        | DiscreteKind::Uniform { .. }
+        | DiscreteKind::Gaussian { .. }
+        | DiscreteKind::Mode { .. } => current,
     }
 }

@@ -1,6 +1,14 @@
 //! The simulation loop: a compiled model and a run plan in, rows of logged values out.
 //! Major steps end exactly on log instants and on the stop time; a `stop when` crossing is
 //! located on the integrator's dense output.
+//!
+//! A latch or a mode (an `if` condition of the derivative cone, `elab::modes`) that
+//! switched inside a step ends the step at its located switching instant (the earliest of
+//! them wins) and switches there. Chattering (a sliding mode, `der x = if x < 1 then 1
+//! else -1`) cannot shrink the steps to nothing: a switch located within a negligible part
+//! of the step ([`NEGLIGIBLE`]) after the same update's previous located switch, or after
+//! [`MAX_TINY_CUTS`] steps in a row cut that close to their start, does not cut the step;
+//! the update switches at the step's end instead.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -34,6 +42,13 @@ pub struct Control<'a> {
 
 /// Accepted steps between two calls of [`Control::progress`].
 pub const PROGRESS_EVERY: u64 = 1024;
+
+/// A switch located within this fraction of its step after the step's start is "at once":
+/// where that would repeat, the step is not cut (see the module docs).
+pub const NEGLIGIBLE: f64 = 1e-9;
+
+/// Steps in a row cut within [`NEGLIGIBLE`] of their start before the next is not cut.
+pub const MAX_TINY_CUTS: u32 = 4;
 
 /// Figures of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -181,7 +196,7 @@ pub fn run_with(
     }
     let mut held = Held::new(plan);
     if held.apply(t, evaluator)
-        && let Err(fault) = evaluator.evaluate_all(t, &x)
+        && let Err(fault) = settle(&mut held, t, &x, evaluator)
     {
         report.end = RunEnd::Fault(fault);
         return Ok(report);
@@ -193,6 +208,8 @@ pub fn run_with(
     let every = plan.every.filter(|every| *every > 0.0);
     let mut crossing_value = plan.stop_when.map(|(slot, _)| evaluator.slots()[slot]);
     let mut last_logged = t;
+    // Steps in a row cut within `NEGLIGIBLE` of their start.
+    let mut tiny_cuts = 0u32;
     while t < plan.stop {
         let next_log = every
             .map(|every| plan.start + log_index as f64 * every)
@@ -255,12 +272,22 @@ pub fn run_with(
                 first = first.min(at);
                 instants.push((index, at));
             }
-            for (index, at) in instants {
-                if at == first {
-                    held.locate(index);
+            // Chattering: the same update switching again at once, or too many steps in a
+            // row cut at their start; then the updates switch at the step's end.
+            let tiny = first - t_before <= NEGLIGIBLE * (t - t_before);
+            let again = instants
+                .iter()
+                .any(|&(index, at)| at == first && held.located_at(index) == t_before);
+            let cut = !(tiny && (again || tiny_cuts >= MAX_TINY_CUTS));
+            tiny_cuts = if cut && tiny { tiny_cuts + 1 } else { 0 };
+            if cut {
+                for &(index, at) in &instants {
+                    if at == first {
+                        held.locate(index);
+                    }
                 }
             }
-            if first < t {
+            if cut && first < t {
                 integrator.interpolate(first, &mut x);
                 normalize_quaternions(plan, &mut x);
                 t = first;
@@ -311,7 +338,7 @@ pub fn run_with(
         if held.apply(t, evaluator) {
             // A held value changed: the signals that read it, and the integrator's memory
             // of the derivative, are out of date.
-            if let Err(fault) = evaluator.evaluate_all(t, &x) {
+            if let Err(fault) = settle(&mut held, t, &x, evaluator) {
                 report.end = RunEnd::Fault(fault);
                 return Ok(report);
             }
@@ -352,6 +379,26 @@ pub fn run_with(
         report.rows += 1;
     }
     Ok(report)
+}
+
+/// After held values changed at `t`: re-evaluate the signals, renew the modes that read
+/// them (and again, until none changes), and remember where every latch and mode stands.
+fn settle(
+    held: &mut Held,
+    t: f64,
+    x: &[f64],
+    evaluator: &mut dyn Evaluator,
+) -> Result<(), eval::Fault> {
+    evaluator.evaluate_all(t, x)?;
+    // Each round settles at least one more mode of the (acyclic) chain.
+    for _ in 0..held.len() {
+        if !held.settle(t, evaluator) {
+            break;
+        }
+        evaluator.evaluate_all(t, x)?;
+    }
+    held.remember(evaluator.slots());
+    Ok(())
 }
 
 /// Renormalize the `quat` states to unit length (after an accepted step, or a step cut at a

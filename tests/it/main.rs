@@ -8,6 +8,7 @@ mod held;
 mod lsp;
 mod lsp_format;
 mod mc;
+mod modes;
 mod nesc;
 mod robustness;
 mod run;

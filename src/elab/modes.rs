@@ -1,0 +1,368 @@
+//! Modes: the `if` conditions of the derivative cone, frozen between major steps
+//! (DESIGN §4; the Simulink and SystemBuild semantics of a switch).
+//!
+//! In: the ordered equations of a flat model and its initial equations. Out: the same
+//! equations, where each `if` of an equation the state derivatives depend on reads, instead
+//! of each ordering comparison `a < b`, `a <= b`, `a > b`, `a >= b` in its condition, a held
+//! boolean slot — its *mode* — plus, per mode, two new equations after all others: the
+//! comparison itself (`cond`) and its switching function (`switching`, `a - b` for `>` and
+//! `>=`, `b - a` for `<` and `<=`, positive where the comparison holds). The runner
+//! (`solve/discrete.rs`, `solve/run.rs`) sets each mode from `cond` after every accepted
+//! major step, and, where `switching` changes sign inside a step, ends the step at the
+//! located zero and flips the mode there. Integrator stages see a fixed mode, so the
+//! right-hand side is smooth inside every step and RK4 keeps its order across a switch.
+//! At t0 an initial equation sets each mode from its condition, before anything reads it.
+//!
+//! Conditions combine: `and`, `or`, `not`, `==` and `!=` of booleans are kept and their
+//! comparisons become modes each; a boolean signal (a `let` of a comparison) is read
+//! through its definition. Left live (evaluated at every stage, as before): conditions
+//! that are constant; `==` and `!=` of numbers (an equality holds only at an instant, so
+//! there is nothing to locate, and such tests usually guard a singular value); every
+//! condition of an `if` whose branches hold an operation with a restricted domain
+//! (`sqrt`, `log`, `log10`, `asin`, `acos`, `^` with a non-integer exponent), which the
+//! `if` may be guarding: frozen, a stage past the switch would evaluate it outside its
+//! domain and fault; and a comparison that itself holds such an operation where it is only
+//! evaluated lazily (in a branch, or right of `and` / `or`). Identical comparisons share one
+//! mode. Equations outside the derivative cone (logged signals, warnings) are unchanged.
+
+use std::collections::HashMap;
+
+use super::flat::{FlatEquation, FlatExpr, FlatMode, Origin, SlotRange};
+use crate::check::types::Shape;
+use crate::resolve::Builtin;
+use crate::syntax::ast::{BinOp, UnaryOp};
+
+/// How deep boolean signals are read through their definitions.
+const MAX_INLINE: u32 = 16;
+
+/// Freeze the conditions of the derivative cone's `if`s (see the module docs). New slots
+/// are taken from `slot_count`; the comparisons and switching functions are appended to
+/// `equations`, the modes' values at t0 to `initial`.
+pub(super) fn freeze(
+    equations: &mut Vec<FlatEquation>,
+    initial: &mut Vec<FlatEquation>,
+    state_count: usize,
+    slot_count: &mut usize,
+) -> Vec<FlatMode> {
+    let cone = derivative_cone(equations, state_count);
+    let mut writer: HashMap<u32, usize> = HashMap::new();
+    for (index, equation) in equations.iter().enumerate() {
+        if equation.target.shape == Shape::Bool {
+            writer.insert(equation.target.start, index);
+        }
+    }
+    let base = *slot_count as u32;
+    let mut freezer = Freezer {
+        equations,
+        writer: &writer,
+        base,
+        found: Vec::new(),
+        keys: HashMap::new(),
+    };
+    let mut rewritten = Vec::new();
+    for (index, in_cone) in cone.iter().enumerate() {
+        let equation = &freezer.equations[index];
+        if !*in_cone || !contains_if(&equation.expr) {
+            continue;
+        }
+        let expr = freezer.expr(&equation.expr, false, index);
+        if expr != equation.expr {
+            rewritten.push((index, expr));
+        }
+    }
+    let found = std::mem::take(&mut freezer.found);
+    for (index, expr) in rewritten {
+        equations[index].expr = expr;
+    }
+    let mut modes = Vec::with_capacity(found.len());
+    for (number, (op, a, b, owner)) in found.into_iter().enumerate() {
+        let mode = base + 3 * number as u32;
+        let (cond, switching) = (mode + 1, mode + 2);
+        let (high, low) = match op {
+            BinOp::Lt | BinOp::Le => (b.clone(), a.clone()),
+            _ => (a.clone(), b.clone()),
+        };
+        let origin = equations[owner].origin.clone();
+        let origin = Origin {
+            what: format!("{} (if condition)", origin.what),
+            ..origin
+        };
+        let boolean = |start: u32| SlotRange {
+            start,
+            shape: Shape::Bool,
+        };
+        equations.push(FlatEquation {
+            target: boolean(cond),
+            expr: FlatExpr::Compare(op, Box::new(a), Box::new(b)),
+            origin: origin.clone(),
+        });
+        equations.push(FlatEquation {
+            target: SlotRange {
+                start: switching,
+                shape: Shape::Scalar,
+            },
+            expr: FlatExpr::Binary(BinOp::Sub, Box::new(high), Box::new(low)),
+            origin: origin.clone(),
+        });
+        initial.push(FlatEquation {
+            target: boolean(mode),
+            expr: FlatExpr::Slots(boolean(cond)),
+            origin: origin.clone(),
+        });
+        modes.push(FlatMode {
+            slot: mode,
+            cond,
+            switching,
+            origin,
+        });
+    }
+    *slot_count += 3 * modes.len();
+    modes
+}
+
+/// The comparisons found, in order: operator, operands, the equation that had it first.
+type Found = (BinOp, FlatExpr, FlatExpr, usize);
+
+struct Freezer<'a> {
+    equations: &'a [FlatEquation],
+    /// The equation writing each boolean slot.
+    writer: &'a HashMap<u32, usize>,
+    /// The first free slot: mode k takes slots base + 3k (the mode), + 1 (`cond`) and
+    /// + 2 (`switching`).
+    base: u32,
+    found: Vec<Found>,
+    /// Index in `found` by the comparison's text (identical comparisons share a mode).
+    keys: HashMap<String, usize>,
+}
+
+impl Freezer<'_> {
+    /// `expr` with the conditions of its `if`s frozen; `lazy`: evaluated only on a branch.
+    fn expr(&mut self, expr: &FlatExpr, lazy: bool, owner: usize) -> FlatExpr {
+        let boxed = |e: FlatExpr| Box::new(e);
+        match expr {
+            FlatExpr::If(c, a, b) => {
+                let then = self.expr(a, true, owner);
+                let other = self.expr(b, true, owner);
+                let cond = if restricted(a) || restricted(b) {
+                    // The branches may be what the condition guards: keep it live.
+                    self.expr(c, lazy, owner)
+                } else {
+                    self.cond(c, lazy, 0, owner)
+                };
+                FlatExpr::If(boxed(cond), boxed(then), boxed(other))
+            }
+            FlatExpr::Const(..) | FlatExpr::Slots(_) | FlatExpr::Time => expr.clone(),
+            FlatExpr::Unary(op, a) => FlatExpr::Unary(*op, boxed(self.expr(a, lazy, owner))),
+            FlatExpr::Binary(op, a, b) => {
+                let right_lazy = lazy || matches!(op, BinOp::And | BinOp::Or);
+                FlatExpr::Binary(
+                    *op,
+                    boxed(self.expr(a, lazy, owner)),
+                    boxed(self.expr(b, right_lazy, owner)),
+                )
+            }
+            FlatExpr::Compare(op, a, b) => FlatExpr::Compare(
+                *op,
+                boxed(self.expr(a, lazy, owner)),
+                boxed(self.expr(b, lazy, owner)),
+            ),
+            FlatExpr::Call(builtin, args) => FlatExpr::Call(
+                *builtin,
+                args.iter().map(|arg| self.expr(arg, lazy, owner)).collect(),
+            ),
+            FlatExpr::Element(a, offset) => {
+                FlatExpr::Element(boxed(self.expr(a, lazy, owner)), *offset)
+            }
+            FlatExpr::Row(a, row, columns) => {
+                FlatExpr::Row(boxed(self.expr(a, lazy, owner)), *row, *columns)
+            }
+            FlatExpr::Concat(parts, shape) => FlatExpr::Concat(
+                parts
+                    .iter()
+                    .map(|part| self.expr(part, lazy, owner))
+                    .collect(),
+                *shape,
+            ),
+            FlatExpr::Native(primitive, args) => FlatExpr::Native(
+                *primitive,
+                args.iter().map(|arg| self.expr(arg, lazy, owner)).collect(),
+            ),
+        }
+    }
+
+    /// A condition with its ordering comparisons replaced by modes (`depth`: boolean
+    /// signals read through so far).
+    fn cond(&mut self, cond: &FlatExpr, lazy: bool, depth: u32, owner: usize) -> FlatExpr {
+        let boxed = |e: FlatExpr| Box::new(e);
+        match cond {
+            FlatExpr::Compare(op @ (BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge), a, b)
+                if live(a) || live(b) =>
+            {
+                if lazy && (restricted(a) || restricted(b)) {
+                    return self.expr(cond, lazy, owner);
+                }
+                self.mode(*op, a, b, owner)
+            }
+            FlatExpr::Compare(op @ (BinOp::Eq | BinOp::Ne), a, b) if boolean(a) => {
+                let a = self.cond(a, lazy, depth, owner);
+                let b = self.cond(b, lazy, depth, owner);
+                FlatExpr::Compare(*op, boxed(a), boxed(b))
+            }
+            FlatExpr::Binary(op @ (BinOp::And | BinOp::Or), a, b) => {
+                let a = self.cond(a, lazy, depth, owner);
+                let b = self.cond(b, true, depth, owner);
+                FlatExpr::Binary(*op, boxed(a), boxed(b))
+            }
+            FlatExpr::Unary(UnaryOp::Not, a) => {
+                FlatExpr::Unary(UnaryOp::Not, boxed(self.cond(a, lazy, depth, owner)))
+            }
+            FlatExpr::If(c, a, b) => {
+                let c = self.cond(c, lazy, depth, owner);
+                let a = self.cond(a, true, depth, owner);
+                let b = self.cond(b, true, depth, owner);
+                FlatExpr::If(boxed(c), boxed(a), boxed(b))
+            }
+            FlatExpr::Slots(range) if range.shape == Shape::Bool && depth < MAX_INLINE => {
+                // A boolean signal: its definition, with its comparisons frozen; the
+                // signal itself (logged, say) stays as it is.
+                match self.writer.get(&range.start).copied() {
+                    Some(writer) => {
+                        let definition = self.equations[writer].expr.clone();
+                        let frozen = self.cond(&definition, lazy, depth + 1, owner);
+                        if frozen == definition {
+                            cond.clone()
+                        } else {
+                            frozen
+                        }
+                    }
+                    None => cond.clone(),
+                }
+            }
+            _ => self.expr(cond, lazy, owner),
+        }
+    }
+
+    /// The held slot of the mode of `a op b`: a new one, unless the same comparison has one.
+    fn mode(&mut self, op: BinOp, a: &FlatExpr, b: &FlatExpr, owner: usize) -> FlatExpr {
+        let key = format!("{op:?}|{a:?}|{b:?}");
+        let index = match self.keys.get(&key) {
+            Some(index) => *index,
+            None => {
+                let index = self.found.len();
+                self.found.push((op, a.clone(), b.clone(), owner));
+                self.keys.insert(key, index);
+                index
+            }
+        };
+        FlatExpr::Slots(SlotRange {
+            start: self.base + 3 * index as u32,
+            shape: Shape::Bool,
+        })
+    }
+}
+
+/// Which equations the derivative slots (`n..2n`) depend on, transitively (both branches
+/// of an `if` count).
+fn derivative_cone(equations: &[FlatEquation], n: usize) -> Vec<bool> {
+    let mut writer: HashMap<usize, usize> = HashMap::new();
+    for (index, equation) in equations.iter().enumerate() {
+        for slot in equation.target.range() {
+            writer.insert(slot, index);
+        }
+    }
+    let mut marked: Vec<bool> = equations
+        .iter()
+        .map(|equation| {
+            let target = equation.target.range();
+            target.start < 2 * n && target.end > n
+        })
+        .collect();
+    let mut work: Vec<usize> = (0..marked.len()).filter(|i| marked[*i]).collect();
+    let mut ranges = Vec::new();
+    while let Some(index) = work.pop() {
+        ranges.clear();
+        super::lower::reads(&equations[index].expr, &mut ranges);
+        for slot in ranges.iter().flat_map(|range| range.range()) {
+            if let Some(&w) = writer.get(&slot)
+                && !marked[w]
+            {
+                marked[w] = true;
+                work.push(w);
+            }
+        }
+    }
+    marked
+}
+
+/// Whether an expression holds an `if`.
+fn contains_if(expr: &FlatExpr) -> bool {
+    any(expr, &|e| matches!(e, FlatExpr::If(..)))
+}
+
+/// Whether an expression reads anything that changes in a run (slots, time).
+fn live(expr: &FlatExpr) -> bool {
+    any(expr, &|e| {
+        matches!(
+            e,
+            FlatExpr::Slots(_) | FlatExpr::Time | FlatExpr::Native(..)
+        )
+    })
+}
+
+/// Whether an expression holds an operation with a restricted domain, which faults
+/// outside it (see the module docs).
+fn restricted(expr: &FlatExpr) -> bool {
+    any(expr, &|e| match e {
+        FlatExpr::Call(builtin, _) => matches!(
+            builtin,
+            Builtin::Sqrt | Builtin::Log | Builtin::Log10 | Builtin::Asin | Builtin::Acos
+        ),
+        FlatExpr::Binary(BinOp::Pow, _, exponent) => !matches!(
+            exponent.as_ref(),
+            FlatExpr::Const(values, _) if values.iter().all(|v| v.fract() == 0.0)
+        ),
+        _ => false,
+    })
+}
+
+/// Whether an expression is a boolean.
+fn boolean(expr: &FlatExpr) -> bool {
+    match expr {
+        FlatExpr::Compare(..)
+        | FlatExpr::Binary(BinOp::And | BinOp::Or, ..)
+        | FlatExpr::Unary(UnaryOp::Not, _) => true,
+        FlatExpr::Slots(range) => range.shape == Shape::Bool,
+        FlatExpr::Const(_, shape) => *shape == Shape::Bool,
+        FlatExpr::If(_, a, _) => boolean(a),
+        _ => false,
+    }
+}
+
+/// Whether `test` holds for some node of `expr`.
+fn any(expr: &FlatExpr, test: &dyn Fn(&FlatExpr) -> bool) -> bool {
+    let mut stack = vec![expr];
+    while let Some(expr) = stack.pop() {
+        if test(expr) {
+            return true;
+        }
+        match expr {
+            FlatExpr::Const(..) | FlatExpr::Slots(_) | FlatExpr::Time => {}
+            FlatExpr::Unary(_, a) | FlatExpr::Element(a, _) | FlatExpr::Row(a, _, _) => {
+                stack.push(a)
+            }
+            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
+                stack.push(a);
+                stack.push(b);
+            }
+            FlatExpr::If(c, a, b) => {
+                stack.push(c);
+                stack.push(a);
+                stack.push(b);
+            }
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args)
+            }
+        }
+    }
+    false
+}

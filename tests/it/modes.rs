@@ -1,0 +1,198 @@
+//! Modes (`elab::modes`): the `if` conditions of the derivative cone are frozen during a
+//! step and switch at the instants located on the dense output, for every integrator,
+//! against closed forms (`tests/models/modes.blk`). Every run is made with the compiled
+//! evaluator and the tree-walking oracle, which must agree bit for bit.
+
+use std::path::Path;
+
+use blk::cli::DiskLoader;
+use blk::elab::elaborate;
+use blk::eval::Evaluator;
+use blk::front;
+use blk::resolve::RootSource;
+use blk::resolve::hir::StudyId;
+use blk::solve::run::{RunEnd, RunReport, run};
+
+/// The columns of a run: time first, then the logged signals.
+struct Run {
+    report: RunReport,
+    rows: Vec<Vec<f64>>,
+    /// How many modes the model has.
+    modes: usize,
+}
+
+impl Run {
+    fn last(&self) -> &[f64] {
+        self.rows.last().expect("rows")
+    }
+}
+
+fn rows(evaluator: &mut dyn Evaluator, plan: &blk::elab::RunPlan) -> (RunReport, Vec<Vec<f64>>) {
+    let mut rows = Vec::new();
+    let report = run(evaluator, plan, &mut |t, slots| {
+        let mut row = vec![t];
+        row.extend(plan.columns.iter().map(|column| slots[column.slot]));
+        rows.push(row);
+        Ok(())
+    })
+    .expect("the run completes");
+    (report, rows)
+}
+
+/// Run sim `name` of `tests/models/modes.blk` with both evaluators.
+fn run_sim(name: &str) -> Run {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models/modes.blk");
+    let analysis = front::analyze(&DiskLoader, &[RootSource::Path(path)]);
+    assert!(!analysis.has_errors(), "modes.blk has errors");
+    let index = analysis
+        .program
+        .studies
+        .iter()
+        .position(|study| study.name.name == name)
+        .expect("the sim exists");
+    let elaborated = elaborate(&analysis.program, &analysis.checked, StudyId(index as u32))
+        .expect("the sim elaborates");
+    let mut compiled = blk::eval::compile(&elaborated.model).expect("the model compiles");
+    let mut tree = blk::eval::tree(&elaborated.model);
+    let (report, compiled_rows) = rows(&mut compiled, &elaborated.plan);
+    let (tree_report, tree_rows) = rows(&mut tree, &elaborated.plan);
+    assert_eq!(report, tree_report, "{name}");
+    assert_eq!(compiled_rows.len(), tree_rows.len(), "{name}");
+    for (a, b) in compiled_rows.iter().zip(&tree_rows) {
+        let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "{name}: rows differ: {a:?} vs {b:?}");
+    }
+    assert_eq!(report.end, RunEnd::StopTime, "{name}");
+    Run {
+        report,
+        rows: compiled_rows,
+        modes: elaborated.model.modes.len(),
+    }
+}
+
+fn close(name: &str, got: f64, expected: f64, tolerance: f64) {
+    assert!(
+        (got - expected).abs() <= tolerance,
+        "{name}: {got} (expected {expected}, off by {:e}, tolerance {tolerance:e})",
+        (got - expected).abs()
+    );
+}
+
+#[test]
+fn a_rate_switched_on_the_clock_integrates_exactly_with_every_integrator() {
+    // y' = 1 before x = t reaches 0.55, 2 after: y(1) = 0.55 + 2 · 0.45 = 1.45. Before
+    // modes, RK4 switched at whichever stage crossed (k2 and k3 at t = 0.55 already took
+    // the new rate) and gave 1.48333…, Euler (switching at the step's start) 1.4; Heun's
+    // two stages happen to straddle 0.55 symmetrically (1.45), but gave 0.55 for both a
+    // and b below; dopri5 and Radau crept up on the switch with 80 and 92 steps and ended
+    // 1.2e-7 and 9.6e-8 off.
+    // a: 1 until x = 0.52, b: 1 until x = 0.57, both inside the step (0.5, 0.6]: the
+    // earlier switch ends the step, the next step the later (before: 0.51667 and 0.58333).
+    // w: 1 on 0.25 < x < 0.75 (`and`): 0.5 (before: exact only because both ends fall on
+    // stage instants). n: 1 from x = 0.35, read through a boolean `let` (before: 0.68333).
+    // Each switch is located to 1e-12 s; the rates are 1 or 2, so 1e-12 per switch.
+    for sim in [
+        "switched_rk4",
+        "switched_heun",
+        "switched_euler",
+        "switched_dopri",
+        "switched_radau",
+    ] {
+        let run = run_sim(sim);
+        assert_eq!(
+            run.modes, 6,
+            "{sim}: x < 0.55, 0.52, >= 0.57, > 0.25, < 0.75, >= 0.35"
+        );
+        let last = run.last();
+        close(sim, last[0], 1.0, 0.0);
+        close(sim, last[1], 1.45, 1e-12);
+        close(sim, last[2], 0.52, 1e-12);
+        close(sim, last[3], 0.57, 1e-12);
+        close(sim, last[4], 0.5, 2e-12);
+        close(sim, last[5], 0.65, 1e-12);
+        // Logged every 0.25 s, on the instants exactly, whatever the switches cut.
+        let times: Vec<f64> = run.rows.iter().map(|row| row[0]).collect();
+        assert_eq!(times, [0.0, 0.25, 0.5, 0.75, 1.0], "{sim}");
+        // At 0.75 s: y = 0.55 + 2 · 0.2, a and b done, w = 0.5 (switched off at 0.75).
+        close(sim, run.rows[3][1], 0.95, 1e-12);
+        close(sim, run.rows[3][5], 0.4, 1e-12);
+    }
+    // Fixed steps: 10 on the grid, 2 ending on the log instants 0.25 and 0.75, at most one
+    // cut per switch (6).
+    let steps = run_sim("switched_rk4").report.steps;
+    assert!((14..=18).contains(&steps), "{steps} steps");
+}
+
+#[test]
+fn a_ball_stops_accelerating_at_the_analytic_instant() {
+    // h' = v, v' = -g while h > 0, then 0: v stays at -g·t* from t* = sqrt(2 h0 / g). RK4
+    // and its cubic dense output are exact on the parabola, so t* is located to 1e-12 s;
+    // dopri5 likewise. Before modes, RK4 ended at v = -13.8928 (t* off by 11 ms), dopri5 at
+    // -14.0047477 (1.6e-7 s off, in 29 steps instead of 11).
+    let g: f64 = 9.80665;
+    let t_star = (2.0 * 10.0 / g).sqrt();
+    for sim in ["floor", "floor_dopri"] {
+        let run = run_sim(sim);
+        let last = run.last();
+        close(sim, last[0], 2.0, 0.0);
+        // The switching instant, from the speed kept after it.
+        close(sim, -last[2] / g, t_star, 1e-10);
+        // And the height: falling through the floor at that speed since t*.
+        close(sim, last[1], -g * t_star * (2.0 - t_star), 1e-9);
+    }
+}
+
+#[test]
+fn the_boom_switch_in_a_loop_switches_at_its_level() {
+    // z' = 1 + FcsSwitch(z ≥ 0.35): z(1) = 0.35 + 2 · 0.65 = 1.65, and z(0.9) = 1.45.
+    // Before modes (the switch at any evaluation) RK4 gave 1.68333.
+    let run = run_sim("switch_loop");
+    assert_eq!(run.modes, 1);
+    let last = run.last();
+    close("switch_loop", last[1], 1.65, 1e-12);
+    let at = |t: f64| {
+        run.rows
+            .iter()
+            .find(|row| (row[0] - t).abs() < 1e-12)
+            .map(|row| row[1])
+            .expect("a row at t")
+    };
+    close("switch_loop", at(0.9), 1.45, 1e-12);
+    close("switch_loop", at(0.3), 0.3, 1e-12);
+}
+
+#[test]
+fn a_sliding_mode_finishes_in_a_bounded_number_of_steps() {
+    // x' = 1 below 1, -1 at or above: x reaches 1 at t = 1 s and then slides along it. The
+    // mode flips at the located crossing; at once it wants to flip back, which would cut
+    // every later step at its start. Instead it switches at the step's end: RK4 keeps its
+    // 0.1 s steps (100 of them, and the cut at 1 s), x stays within a step of 1.
+    let run = run_sim("chatter");
+    assert!(
+        run.report.steps <= 102,
+        "rk4 took {} steps for 10 s at 0.1 s",
+        run.report.steps
+    );
+    for row in &run.rows {
+        let (t, x) = (row[0], row[1]);
+        if t <= 1.0 {
+            close("chatter", x, t, 1e-12);
+        } else {
+            assert!((0.9 - 1e-9..=1.0 + 1e-9).contains(&x), "x({t}) = {x}");
+        }
+    }
+    // dopri5 without modes (the rate switching at every stage) took 122 161 steps; with
+    // them, a few hundred.
+    let run = run_sim("chatter_dopri");
+    assert!(
+        run.report.steps <= 1000,
+        "dopri5 took {} steps",
+        run.report.steps
+    );
+    for row in &run.rows {
+        let (t, x) = (row[0], row[1]);
+        if t > 1.0 {
+            assert!((0.9..=1.1).contains(&x), "x({t}) = {x}");
+        }
+    }
+}
