@@ -196,3 +196,4 @@ fn a_sliding_mode_finishes_in_a_bounded_number_of_steps() {
         }
     }
 }
+
