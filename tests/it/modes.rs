@@ -197,3 +197,18 @@ fn a_sliding_mode_finishes_in_a_bounded_number_of_steps() {
     }
 }
 
+#[test]
+fn guards_equalities_constants_and_logged_ifs_stay_live_and_comparisons_share_modes() {
+    let run = run_sim("rules");
+    // Only `x < 0.55`, shared by s and u.
+    assert_eq!(run.modes, 1);
+    let last = run.last();
+    // The guarded root ran to the end without a fault (frozen, it would have faulted at the
+    // first stage past x = 0.55); RK4 on the live switch: ∫₀^0.55 sqrt(0.55 - t) dt =
+    // (2/3)·0.55^1.5, here to the accuracy of RK4 on a root's corner.
+    close("rules p", last[1], 2.0 / 3.0 * 0.55f64.powf(1.5), 1e-2);
+    close("rules s", last[2], 1.45, 1e-12);
+    close("rules u", last[3], 0.55, 1e-12);
+    close("rules k", last[4], 1.0, 1e-12);
+    close("rules logged", last[5], 1.0, 0.0);
+}
