@@ -212,3 +212,13 @@ fn guards_equalities_constants_and_logged_ifs_stay_live_and_comparisons_share_mo
     close("rules k", last[4], 1.0, 1e-12);
     close("rules logged", last[5], 1.0, 0.0);
 }
+
+#[test]
+fn a_mode_that_reads_another_switches_at_the_same_instant() {
+    // a = if x > 0.35 then 1 else 0, y' = 1 while a > 0.5: the second mode's switching
+    // function jumps when the first flips, and it is settled at that instant:
+    // y(1) = 1 - 0.35.
+    let run = run_sim("chain");
+    assert_eq!(run.modes, 2);
+    close("chain", run.last()[1], 0.65, 1e-12);
+}
