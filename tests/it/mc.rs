@@ -257,6 +257,10 @@ fn ctrl_c_stops_a_run_and_keeps_its_rows_marked_partial() {
 
 #[test]
 fn cli_reports_of_run_and_mc() {
+    // The reports name the output files, so they go to a fixed relative folder, which does
+    // not exist when the build's target folder is elsewhere (`CARGO_TARGET_DIR`).
+    std::fs::create_dir_all(Path::new(env!("CARGO_MANIFEST_DIR")).join("target"))
+        .expect("the target folder");
     let (code, _, stderr) = blk(&["run", "examples/drop.blk", "-o", "target/snapshot-drop.csv"]);
     assert_eq!(code, 0, "{stderr}");
     insta::assert_snapshot!("run_report", stderr);
