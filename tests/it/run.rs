@@ -52,14 +52,45 @@ fn examples() -> Vec<PathBuf> {
     files
 }
 
+/// The examples in the folders of `examples/` (the benchmarks, the NESC cases).
+fn examples_in_folders() -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root)
+        .expect("examples/")
+        .flatten()
+        .map(|entry| entry.path())
+        .filter(|path| path.is_dir())
+        .flat_map(|dir| {
+            std::fs::read_dir(dir)
+                .expect("a folder of examples")
+                .flatten()
+        })
+        .map(|entry| entry.path())
+        .filter(|path| path.extension().is_some_and(|ext| ext == "blk"))
+        .collect();
+    files.sort();
+    files
+}
+
 #[test]
 fn compiled_and_tree_evaluators_agree_on_every_example() {
     let mut runs = 0;
-    for file in examples() {
-        let (analysis, ids) = sims(&file);
+    let top = examples();
+    let folders = examples_in_folders();
+    assert!(folders.len() >= 10, "the benchmarks and the NESC cases");
+    for file in top.iter().chain(&folders) {
+        let (analysis, ids) = sims(file);
         for id in ids {
-            let elaborated =
+            let mut elaborated =
                 elaborate(&analysis.program, &analysis.checked, id).expect("the sim elaborates");
+            if folders.contains(file) {
+                // The benchmarks and NESC cases are long: their first 200 steps (at least
+                // 2 s) are enough to compare every op, and keep the oracle's run short.
+                let plan = &mut elaborated.plan;
+                let dt = plan.solver.1.iter().find(|(name, _)| name == "dt");
+                let span = dt.map_or(2.0, |(_, dt)| (200.0 * dt).max(2.0));
+                plan.stop = plan.stop.min(plan.start + span);
+            }
             let mut compiled = blk::eval::compile(&elaborated.model).expect("the model compiles");
             let mut tree = blk::eval::tree(&elaborated.model);
             let (compiled_report, compiled_rows) = rows(&mut compiled, &elaborated);
@@ -74,7 +105,7 @@ fn compiled_and_tree_evaluators_agree_on_every_example() {
             runs += 1;
         }
     }
-    assert!(runs >= 2, "only {runs} sims ran");
+    assert!(runs >= 12, "only {runs} sims ran");
 }
 
 #[test]
