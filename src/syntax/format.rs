@@ -237,6 +237,11 @@ impl<'t> Layout<'t> {
             return false;
         }
         if matches!(b, "(" | "[") {
+            if matches!(a, "<" | ">" | "^") {
+                // `2^(x)`, `Lag<U>(k = 1)` and `x < (y)` look alike to the formatter: as
+                // written.
+                return had_space;
+            }
             // `Name(…)`, `v[2]`, `f(x)[1]`: no space; after a keyword or an operator, one.
             let callee =
                 (left.kind == Kind::Operand && self.is_name(left)) || matches!(a, ")" | "]");
@@ -291,6 +296,12 @@ mod tests {
     #[test]
     fn a_unary_minus_before_a_bracket_keeps_to_it() {
         let text = "block B {\n    in u: m\n    out y: m\n    y = max(u,\n        -(u))\n}\n";
+        assert_eq!(format(text).as_deref(), Ok(text));
+    }
+
+    #[test]
+    fn a_bracket_after_a_caret_or_angle_keeps_its_spacing() {
+        let text = "block B {\n    in u: 1\n    out y: 1\n    y = 2^(u) + 2 ^ (u) + (if u < (1) then 1 else 0)\n}\n";
         assert_eq!(format(text).as_deref(), Ok(text));
     }
 
