@@ -11,7 +11,7 @@ use blk::eval::Evaluator;
 use blk::front;
 use blk::resolve::RootSource;
 use blk::resolve::hir::StudyId;
-use blk::solve::run::{RunEnd, RunReport, run};
+use blk::solve::run::{RunEnd, RunReport};
 
 /// The columns of a run: time first, then the logged signals.
 struct Run {
@@ -28,15 +28,7 @@ impl Run {
 }
 
 fn rows(evaluator: &mut dyn Evaluator, plan: &blk::elab::RunPlan) -> (RunReport, Vec<Vec<f64>>) {
-    let mut rows = Vec::new();
-    let report = run(evaluator, plan, &mut |t, slots| {
-        let mut row = vec![t];
-        row.extend(plan.columns.iter().map(|column| slots[column.slot]));
-        rows.push(row);
-        Ok(())
-    })
-    .expect("the run completes");
-    (report, rows)
+    crate::support::logged_rows(evaluator, plan)
 }
 
 /// Run sim `name` of `tests/models/modes.blk` with both evaluators.

@@ -9,7 +9,7 @@ use blk::eval::Evaluator;
 use blk::front;
 use blk::resolve::RootSource;
 use blk::resolve::hir::StudyId;
-use blk::solve::run::{RunEnd, RunReport, run};
+use blk::solve::run::{RunEnd, RunReport};
 use blk::syntax::ast::StudyKind;
 
 fn sims(path: &Path) -> (front::Analysis, Vec<StudyId>) {
@@ -28,48 +28,36 @@ fn sims(path: &Path) -> (front::Analysis, Vec<StudyId>) {
 }
 
 fn rows(evaluator: &mut dyn Evaluator, elaborated: &Elaborated) -> (RunReport, Vec<Vec<f64>>) {
-    let mut rows = Vec::new();
-    let plan = &elaborated.plan;
-    let report = run(evaluator, plan, &mut |t, slots| {
-        let mut row = vec![t];
-        row.extend(plan.columns.iter().map(|column| slots[column.slot]));
-        rows.push(row);
-        Ok(())
-    })
-    .expect("the run completes");
-    (report, rows)
+    crate::support::logged_rows(evaluator, &elaborated.plan)
 }
 
-fn examples() -> Vec<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(root)
-        .expect("examples/")
+/// The `.blk` files in `dir`, sorted.
+fn blk_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("a folder of examples")
         .flatten()
         .map(|entry| entry.path())
         .filter(|path| path.extension().is_some_and(|ext| ext == "blk"))
         .collect();
     files.sort();
     files
+}
+
+fn examples() -> Vec<PathBuf> {
+    blk_files(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples"))
 }
 
 /// The examples in the folders of `examples/` (the benchmarks, the NESC cases).
 fn examples_in_folders() -> Vec<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(root)
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(root)
         .expect("examples/")
         .flatten()
         .map(|entry| entry.path())
         .filter(|path| path.is_dir())
-        .flat_map(|dir| {
-            std::fs::read_dir(dir)
-                .expect("a folder of examples")
-                .flatten()
-        })
-        .map(|entry| entry.path())
-        .filter(|path| path.extension().is_some_and(|ext| ext == "blk"))
         .collect();
-    files.sort();
-    files
+    dirs.sort();
+    dirs.iter().flat_map(|dir| blk_files(dir)).collect()
 }
 
 #[test]
