@@ -1108,8 +1108,9 @@ impl Lowering<'_> {
                     &coefficients("b"),
                     &coefficients("c"),
                     coefficients("d").first().copied().unwrap_or(0.0),
+                    &coefficients("x0"),
                 ),
-                "for n states: a is n×n (a matrix literal or n² numbers, row-major), b and c have n elements",
+                "for n states: a is n×n (a matrix literal or n² numbers, row-major), b and c have n elements, x0 n or none",
             ),
             _ => return None,
         };
@@ -1133,7 +1134,7 @@ impl Lowering<'_> {
     }
 
     /// The equations of the linear filters (x' = A x + B u, y = C x + D u), their states
-    /// (zero at the start) and those states' signals.
+    /// (x0 at the start) and those states' signals.
     fn filter_equations(
         &self,
         state_total: u32,
@@ -1201,7 +1202,7 @@ impl Lowering<'_> {
             });
             initial.push(FlatEquation {
                 target: *slots,
-                expr: FlatExpr::Const(vec![0.0; n], Shape::Vector(n as u32)),
+                expr: FlatExpr::Const(filter.x0.clone(), Shape::Vector(n as u32)),
                 origin: origin("initial x"),
             });
             for i in 0..n {

@@ -53,7 +53,7 @@ pub const PRIMITIVES: &[&str] = &[
     "FcsCrossingValue",
 ];
 
-/// A single-input, single-output linear filter x' = A x + B u, y = C x + D u, x(0) = 0.
+/// A single-input, single-output linear filter x' = A x + B u, y = C x + D u, x(0) = x0.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinearFilter {
     /// A, n×n, row-major.
@@ -64,6 +64,8 @@ pub struct LinearFilter {
     pub c: Vec<f64>,
     /// D.
     pub d: f64,
+    /// The initial state, n numbers.
+    pub x0: Vec<f64>,
 }
 
 impl LinearFilter {
@@ -96,15 +98,18 @@ impl LinearFilter {
             b: input,
             c: output,
             d: b0,
+            x0: vec![0.0; n],
         })
     }
 
-    /// State-space matrices; the order n is B's length.
+    /// State-space matrices and the initial state (one value: every state's; none: zero);
+    /// the order n is B's length.
     pub fn from_state_space(
         a: &[f64],
         b: &[f64],
         c: &[f64],
         d: f64,
+        x0: &[f64],
     ) -> Result<LinearFilter, String> {
         let n = b.len();
         if a.len() != n * n || c.len() != n {
@@ -115,10 +120,17 @@ impl LinearFilter {
                 c.len()
             ));
         }
+        if x0.len() > 1 && x0.len() != n {
+            return Err(format!(
+                "needs an initial state x0 of n = {n} elements, or one for all: found {}",
+                x0.len()
+            ));
+        }
         if a.iter()
             .chain(b)
             .chain(c)
             .chain([&d])
+            .chain(x0)
             .any(|x| !x.is_finite())
         {
             return Err("has a coefficient that is not finite".to_string());
@@ -128,6 +140,12 @@ impl LinearFilter {
             b: b.to_vec(),
             c: c.to_vec(),
             d,
+            // One value is every state's, as in Simulink's State-Space block.
+            x0: match x0 {
+                [] => vec![0.0; n],
+                [all] => vec![*all; n],
+                _ => x0.to_vec(),
+            },
         })
     }
 
@@ -198,7 +216,7 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
         "TransferFunction" => (Primitive::TransferFunction, &["num", "den"], &["u"]),
         "ProperTransferFunction" => (Primitive::ProperTransferFunction, &["num", "den"], &["u"]),
         "StateSpace" | "FcsStateSpaceFilter" => {
-            (Primitive::StateSpace, &["a", "b", "c", "d"], &["u"])
+            (Primitive::StateSpace, &["a", "b", "c", "d", "x0"], &["u"])
         }
         "FcsPolynomialFilter" => (Primitive::PolynomialFilter, &["num", "den"], &["u"]),
         "FcsTrigger" => (Primitive::Trigger, &["level"], &["u"]),
