@@ -263,3 +263,75 @@ pub enum DiscreteKind {
         switching: SlotRange,
     },
 }
+
+/// The slots an expression reads.
+pub fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
+    let mut stack = vec![expr];
+    while let Some(expr) = stack.pop() {
+        match expr {
+            FlatExpr::Slots(range) => out.push(*range),
+            FlatExpr::Const(..) | FlatExpr::Time => {}
+            FlatExpr::Unary(_, inner)
+            | FlatExpr::Element(inner, _)
+            | FlatExpr::Row(inner, _, _) => stack.push(inner),
+            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
+                stack.push(a);
+                stack.push(b);
+            }
+            FlatExpr::If(a, b, c) => {
+                stack.push(a);
+                stack.push(b);
+                stack.push(c);
+            }
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args)
+            }
+        }
+    }
+}
+
+/// Which of `equations` the derivative slots (`n..2n` for `n` states) depend on,
+/// transitively through the slots they read (both branches of an `if` count).
+pub fn derivative_cone(equations: &[FlatEquation], state_count: usize) -> Vec<bool> {
+    let n = state_count;
+    let seeds = equations
+        .iter()
+        .map(|equation| {
+            let target = equation.target.range();
+            target.start < 2 * n && target.end > n
+        })
+        .collect();
+    dependency_closure(equations, seeds)
+}
+
+/// The equations marked in `seeds` and, transitively, every equation they read.
+pub fn dependency_closure(equations: &[FlatEquation], seeds: Vec<bool>) -> Vec<bool> {
+    let len = equations
+        .iter()
+        .map(|equation| equation.target.range().end)
+        .max()
+        .unwrap_or(0);
+    // The (last) equation that writes each slot.
+    let mut writer = vec![None; len];
+    for (index, equation) in equations.iter().enumerate() {
+        for slot in equation.target.range() {
+            writer[slot] = Some(index);
+        }
+    }
+    let mut marked = seeds;
+    let mut work: Vec<usize> = (0..marked.len()).filter(|i| marked[*i]).collect();
+    let mut ranges = Vec::new();
+    while let Some(index) = work.pop() {
+        ranges.clear();
+        reads(&equations[index].expr, &mut ranges);
+        for slot in ranges.iter().flat_map(|range| range.range()) {
+            if let Some(Some(w)) = writer.get(slot)
+                && !marked[*w]
+            {
+                marked[*w] = true;
+                work.push(*w);
+            }
+        }
+    }
+    marked
+}

@@ -1833,32 +1833,6 @@ fn slot_count_of(states: &[FlatSignal]) -> usize {
     states.iter().map(|state| state.slots.len()).sum()
 }
 
-/// The slots an expression reads.
-pub(super) fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
-    let mut stack = vec![expr];
-    while let Some(expr) = stack.pop() {
-        match expr {
-            FlatExpr::Slots(range) => out.push(*range),
-            FlatExpr::Const(..) | FlatExpr::Time => {}
-            FlatExpr::Unary(_, inner)
-            | FlatExpr::Element(inner, _)
-            | FlatExpr::Row(inner, _, _) => stack.push(inner),
-            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
-                stack.push(a);
-                stack.push(b);
-            }
-            FlatExpr::If(a, b, c) => {
-                stack.push(a);
-                stack.push(b);
-                stack.push(c);
-            }
-            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
-                stack.extend(args)
-            }
-        }
-    }
-}
-
 /// Order equations so that each comes after those writing what it reads (slots below
 /// `given` — states and derivatives — are inputs to the step, not dependencies).
 fn order(equations: Vec<FlatEquation>, given: usize) -> Vec<FlatEquation> {
@@ -1872,7 +1846,7 @@ fn order(equations: Vec<FlatEquation>, given: usize) -> Vec<FlatEquation> {
         .iter()
         .map(|equation| {
             let mut ranges = Vec::new();
-            reads(&equation.expr, &mut ranges);
+            super::flat::reads(&equation.expr, &mut ranges);
             let mut deps: Vec<usize> = ranges
                 .iter()
                 .flat_map(|range| range.range())
@@ -1930,7 +1904,7 @@ fn initial_order(
                 Err(index) => &initial[*index].expr,
             };
             let mut ranges = Vec::new();
-            reads(expr, &mut ranges);
+            super::flat::reads(expr, &mut ranges);
             let mut deps: Vec<usize> = ranges
                 .iter()
                 .flat_map(|range| range.range())

@@ -44,7 +44,7 @@ pub(super) fn freeze(
     state_count: usize,
     slot_count: &mut usize,
 ) -> Vec<FlatMode> {
-    let cone = derivative_cone(equations, state_count);
+    let cone = super::flat::derivative_cone(equations, state_count);
     let mut writer: HashMap<u32, usize> = HashMap::new();
     for (index, equation) in equations.iter().enumerate() {
         if equation.target.shape == Shape::Bool {
@@ -259,39 +259,6 @@ impl Freezer<'_> {
             shape: Shape::Bool,
         })
     }
-}
-
-/// Which equations the derivative slots (`n..2n`) depend on, transitively (both branches
-/// of an `if` count).
-fn derivative_cone(equations: &[FlatEquation], n: usize) -> Vec<bool> {
-    let mut writer: HashMap<usize, usize> = HashMap::new();
-    for (index, equation) in equations.iter().enumerate() {
-        for slot in equation.target.range() {
-            writer.insert(slot, index);
-        }
-    }
-    let mut marked: Vec<bool> = equations
-        .iter()
-        .map(|equation| {
-            let target = equation.target.range();
-            target.start < 2 * n && target.end > n
-        })
-        .collect();
-    let mut work: Vec<usize> = (0..marked.len()).filter(|i| marked[*i]).collect();
-    let mut ranges = Vec::new();
-    while let Some(index) = work.pop() {
-        ranges.clear();
-        super::lower::reads(&equations[index].expr, &mut ranges);
-        for slot in ranges.iter().flat_map(|range| range.range()) {
-            if let Some(&w) = writer.get(&slot)
-                && !marked[w]
-            {
-                marked[w] = true;
-                work.push(w);
-            }
-        }
-    }
-    marked
 }
 
 /// Whether an expression holds an `if`.

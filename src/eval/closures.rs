@@ -1275,6 +1275,14 @@ impl Micro {
         })
     }
 
+    /// The table lookup on `n` breakpoints (`args`: xs, ys, x) with its interval hint in
+    /// slot `hint`, when every index fits.
+    pub(super) fn interp(n: u32, args: &[usize], hint: usize, out: usize) -> Option<Micro> {
+        let index = |i: usize| args.get(i).and_then(|a| u32::try_from(*a).ok());
+        let (hint, o) = (u32::try_from(hint).ok()?, u32::try_from(out).ok()?);
+        Some(Micro::Interp(n, [index(0)?, index(1)?, index(2)?, hint], o))
+    }
+
     /// Run the micro-op.
     #[inline(always)]
     fn run<M: Mem + ?Sized>(&self, s: &mut M) -> Result<(), FaultCode> {

@@ -28,7 +28,7 @@ use std::collections::HashMap;
 use super::closures::{self, BinFn, Closure, Kind, MapFn, Micro, Stop, Wiring};
 use super::kernels::{self, FaultCode, PowPlan};
 use super::{
-    BuildError, Evaluator, Fault, check_derivatives, derivative_cone, derivative_owners, reads,
+    BuildError, Evaluator, Fault, check_derivatives, derivative_cone, derivative_owners,
     wrong_length,
 };
 use crate::check::types::Shape;
@@ -475,8 +475,8 @@ fn validate(model: &FlatModel) -> Result<(), BuildError> {
     let mut ranges = Vec::new();
     for (index, equation) in model.equations.iter().enumerate() {
         ranges.clear();
-        reads(&equation.expr, &mut ranges);
-        for range in &ranges {
+        crate::elab::flat::reads(&equation.expr, &mut ranges);
+        for range in ranges.iter().map(|range| range.range()) {
             if range.end > count {
                 return Err(BuildError::new(
                     format!("reads slots {range:?} out of range"),
@@ -1732,19 +1732,7 @@ impl Layout {
                     // The lookup's interval hint is its one working slot.
                     let aux = self.aux[id];
                     self.check(&[], (aux, 1), true)?;
-                    let slot = |i: usize| args.get(i).and_then(|a| u32::try_from(*a).ok());
-                    match (
-                        slot(0),
-                        slot(1),
-                        slot(2),
-                        u32::try_from(aux),
-                        u32::try_from(out),
-                    ) {
-                        (Some(xs), Some(ys), Some(x), Ok(hint), Ok(o)) => {
-                            Some(Micro::Interp(n, [xs, ys, x, hint], o))
-                        }
-                        _ => None,
-                    }
+                    Micro::interp(n, &args, aux, out)
                 } else {
                     let constant = |i: usize| op.args.get(i).and_then(|a| lw.const_scalar(*a));
                     Micro::of(op.kind, &args, out, &constant)

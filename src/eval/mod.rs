@@ -25,9 +25,7 @@ pub mod tree;
 #[cfg(test)]
 mod tests;
 
-use std::ops::Range;
-
-use crate::elab::flat::{FlatExpr, FlatModel, Origin};
+use crate::elab::flat::{FlatModel, Origin};
 
 pub use compile::{CompileStats, CompiledModel};
 pub use tree::TreeModel;
@@ -133,29 +131,6 @@ pub fn tree(model: &FlatModel) -> TreeModel {
 // who defines each derivative, and the fault messages.
 // ---------------------------------------------------------------------------------------
 
-/// Every slot range an expression reads (constants and time read none).
-pub(crate) fn reads(expr: &FlatExpr, out: &mut Vec<Range<usize>>) {
-    match expr {
-        FlatExpr::Const(..) | FlatExpr::Time => {}
-        FlatExpr::Slots(range) => out.push(range.range()),
-        FlatExpr::Unary(_, a) | FlatExpr::Element(a, _) | FlatExpr::Row(a, _, _) => reads(a, out),
-        FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
-            reads(a, out);
-            reads(b, out);
-        }
-        FlatExpr::If(c, a, b) => {
-            reads(c, out);
-            reads(a, out);
-            reads(b, out);
-        }
-        FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
-            for arg in args {
-                reads(arg, out);
-            }
-        }
-    }
-}
-
 /// For each slot, the (last) equation of `model.equations` that writes it.
 fn writers(model: &FlatModel) -> Vec<Option<usize>> {
     let mut writer = vec![None; model.slot_count];
@@ -172,39 +147,12 @@ fn writers(model: &FlatModel) -> Vec<Option<usize>> {
 /// Which equations the derivative slots depend on, transitively (through the slots they
 /// read; both branches of an `if` count).
 pub(crate) fn derivative_cone(model: &FlatModel) -> Vec<bool> {
-    let n = model.state_count;
-    let seeds = model
-        .equations
-        .iter()
-        .map(|equation| {
-            let target = equation.target.range();
-            target.start < 2 * n && target.end > n
-        })
-        .collect();
-    dependency_closure(model, seeds)
+    crate::elab::flat::derivative_cone(&model.equations, model.state_count)
 }
 
 /// The equations marked in `seeds` and, transitively, every equation they read.
 pub(crate) fn dependency_closure(model: &FlatModel, seeds: Vec<bool>) -> Vec<bool> {
-    let writer = writers(model);
-    let mut marked = seeds;
-    let mut work: Vec<usize> = (0..marked.len()).filter(|i| marked[*i]).collect();
-    let mut ranges = Vec::new();
-    while let Some(index) = work.pop() {
-        ranges.clear();
-        reads(&model.equations[index].expr, &mut ranges);
-        for range in &ranges {
-            for slot in range.clone() {
-                if let Some(Some(w)) = writer.get(slot)
-                    && !marked[*w]
-                {
-                    marked[*w] = true;
-                    work.push(*w);
-                }
-            }
-        }
-    }
-    marked
+    crate::elab::flat::dependency_closure(&model.equations, seeds)
 }
 
 /// For each state, the equation that defines its derivative.
