@@ -1,6 +1,7 @@
 //! `blk run`: check, elaborate, compile, integrate, write the CSV (and a plot).
 
 use std::io::Write;
+use std::mem::ManuallyDrop;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -34,6 +35,9 @@ pub fn run(args: &RunArgs) -> ExitCode {
     };
     let analysis = &prepared.analysis;
     let sim_name = prepared.name.clone();
+    // `blk run` ends the process when this returns, and the OS takes the memory back: the
+    // flat model and the compiled one are not freed one allocation at a time (for a model
+    // of 1 000 instances that was a sixth of the start-up). They hold no other resource.
     let elaborated = match crate::elab::elaborate_with(
         &analysis.program,
         &analysis.checked,
@@ -41,11 +45,11 @@ pub fn run(args: &RunArgs) -> ExitCode {
         &prepared.overrides,
         &[],
     ) {
-        Ok(elaborated) => elaborated,
+        Ok(elaborated) => ManuallyDrop::new(elaborated),
         Err(diagnostics) => return print(analysis, &diagnostics),
     };
     let mut compiled = match crate::eval::compile(&elaborated.model) {
-        Ok(compiled) => compiled,
+        Ok(compiled) => ManuallyDrop::new(compiled),
         Err(error) => {
             eprintln!("error: the model could not be compiled: {}", error.message);
             return ExitCode::from(1);
@@ -109,7 +113,7 @@ pub fn run(args: &RunArgs) -> ExitCode {
         cancel: Some(&INTERRUPTED),
         progress: Some(&on_progress),
     };
-    let outcome = run_with(&mut compiled, plan, &mut on_row, control);
+    let outcome = run_with(&mut *compiled, plan, &mut on_row, control);
     progress.finish();
     let report = match outcome {
         Ok(report) => report,

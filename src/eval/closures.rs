@@ -1762,7 +1762,9 @@ fn repeats(micros: &[Micro], period: usize) -> usize {
 
 /// True when no instance of a run reads or writes what another instance writes.
 fn independent(micros: &[Micro], period: usize, count: usize) -> bool {
-    let mut writer: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
+    // Slot numbers are not input an attacker picks: the fast fixed hash will do.
+    let mut writer: std::collections::HashMap<u32, usize, foldhash::fast::FixedState> =
+        std::collections::HashMap::default();
     for instance in 0..count {
         for micro in &micros[instance * period..(instance + 1) * period] {
             let (ops, lens) = micro.operands();

@@ -23,7 +23,11 @@
 //! Ops that cannot fault are evaluated eagerly wherever that saves work or code: the result
 //! of an untaken branch is unused, so the difference cannot be seen.
 
-use std::collections::HashMap;
+/// The compiler's maps (common subexpressions, constants): keyed by small integers and
+/// short vectors, built once per model and never exposed to input an attacker picks, so a
+/// fast fixed hash (foldhash) instead of the default SipHash, which was a fifth of the
+/// start-up of a 1 000-satellite constellation.
+type HashMap<K, V> = std::collections::HashMap<K, V, foldhash::fast::FixedState>;
 
 use super::closures::{self, BinFn, Closure, Kind, MapFn, Micro, Stop, Wiring};
 use super::kernels::{self, FaultCode, PowPlan};
@@ -591,15 +595,15 @@ impl<'m> Lowerer<'m> {
             model,
             origin: None,
             consts: Vec::new(),
-            const_ids: HashMap::new(),
+            const_ids: HashMap::default(),
             ops: Vec::new(),
-            op_ids: HashMap::new(),
+            op_ids: HashMap::default(),
             regions: vec![Region {
                 parent: 0,
                 depth: 0,
             }],
             current: 0,
-            const_slots: HashMap::new(),
+            const_slots: HashMap::default(),
         }
     }
 
