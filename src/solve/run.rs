@@ -291,7 +291,9 @@ pub fn run_with(
                 integrator.interpolate(first, &mut x);
                 normalize_quaternions(plan, &mut x);
                 t = first;
-                on_log = false;
+                // The cut step is an accepted step: logged when every step is, not on a
+                // logging grid it now misses.
+                on_log = every.is_none();
             }
             // The signals at the step's (new) end, for what follows.
             if let Err(fault) = evaluator.evaluate_all(t, &x) {

@@ -120,6 +120,28 @@ fn a_dropped_ball_lands_at_the_analytic_time() {
 }
 
 #[test]
+fn a_step_cut_at_a_switch_is_logged_when_every_step_is() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models/cut_logging.blk");
+    let (analysis, ids) = sims(&file);
+    let elaborated = elaborate(&analysis.program, &analysis.checked, ids[0]).expect("elaborates");
+    let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
+    let (report, rows) = rows(&mut compiled, &elaborated);
+    assert_eq!(report.end, RunEnd::StopTime);
+    // Steps end at 0.3, 0.6, 0.9, then at the switch t = 1 (located to 1e-12 s; RK4 is
+    // exact on x = t), then on the grid again: 1.2, …, 1.8, and 2. One row per step.
+    let times: Vec<f64> = rows.iter().map(|row| row[0]).collect();
+    assert_eq!(rows.len() as u64, report.steps + 1, "{times:?}");
+    let switch = rows
+        .iter()
+        .find(|row| (row[0] - 1.0).abs() < 1e-10)
+        .unwrap_or_else(|| panic!("no row at the switch: {times:?}"));
+    assert!((switch[1] - 1.0).abs() < 1e-10, "x at the switch: {}", switch[1]);
+    let last = rows.last().expect("rows");
+    assert_eq!(last[0], 2.0);
+    assert!((last[1] - 1.0).abs() < 1e-10, "x at the end: {}", last[1]);
+}
+
+#[test]
 fn blk_run_writes_a_csv_with_units_and_provenance() {
     let dir = std::env::temp_dir().join(format!("blk-run-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
