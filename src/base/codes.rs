@@ -145,6 +145,8 @@ codes! {
         "A `native block` declares the interface of a primitive implemented in Rust; it may only contain params and ports. It can be run only when blk has a primitive of that name and that interface (the message lists the primitives).";
     Unelaborated = "E009", Error, "cannot elaborate",
         "blk could not turn a checked expression into the flat form it runs. This is a limitation of blk, not an error in the model; rewriting the expression (for example through a `let`) may avoid it. Please report the model.";
+    NativeParam = "E010", Error, "native param without a usable value",
+        "A param of a native primitive (a filter's coefficients, a hold's period, a noise's bounds) must reduce to numbers before the run: a number, or a vector or matrix literal of numbers, constants and params. A value that blk cannot fold (a product of a number and a matrix literal, a call that makes a vector) is reported rather than replaced by a default.";
     AlgebraicLoop = "L001", Error, "algebraic loop",
         "A cycle of signals in which each depends on the previous one with no state or discrete hold in between: the values on it cannot be computed in any order. Insert a state (a lag or integrator) or a delay on one of the hops, or solve the equation by hand.";
     MissingSetting = "S001", Error, "missing setting",

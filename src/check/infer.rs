@@ -35,8 +35,15 @@ pub fn signatures(program: &Program, diagnostics: &mut Vec<Diagnostic>) -> Vec<S
                     let ty = read_type(written, &block.unit_params, diagnostics)?;
                     // `vec<U>` (any length, set by the argument) describes the coefficient
                     // lists of native primitives; a block with equations needs sizes.
+                    // An unsized input or output is only the ports that a primitive sizes
+                    // from its params (`super::sized_ports`).
+                    let sized_port = block.native
+                        && matches!(local.kind, LocalKind::Input | LocalKind::Output)
+                        && super::sized_ports::sizing_param(&block.name.name, &local.name.name)
+                            .is_some();
                     if ty.shape == Shape::Vector(0)
                         && !(block.native && local.kind == LocalKind::Param)
+                        && !sized_port
                     {
                         diagnostics.push(
                             Diagnostic::new(
@@ -66,6 +73,9 @@ pub struct BlockTypes {
     /// The shape of every indexed expression (`base` of `base[i]`) by its span, so that
     /// elaboration can index any value, not only a named one.
     pub index_shapes: HashMap<Span, Shape>,
+    /// The shapes of the instances' ports that a native primitive sizes from its params
+    /// (`super::sized_ports`), by instance and port index.
+    pub port_shapes: HashMap<(InstanceId, LocalId), Shape>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -100,6 +110,9 @@ pub struct BlockChecker<'c> {
     lets_typed: bool,
     /// The shape of every indexed value (`base` of `base[i]`), by the base's span.
     index_shapes: HashMap<Span, Shape>,
+    /// Sized ports of native instances (`super::sized_ports`), once worked out; `None`
+    /// when the sizing argument has no usable shape.
+    port_shapes: HashMap<(InstanceId, LocalId), Option<Shape>>,
 }
 
 impl<'c> BlockChecker<'c> {
@@ -152,6 +165,7 @@ impl<'c> BlockChecker<'c> {
             operand_labels: false,
             lets_typed: false,
             index_shapes: HashMap::new(),
+            port_shapes: HashMap::new(),
         };
         if let Some(id) = block_id {
             for index in 0..instance_count {
@@ -325,6 +339,10 @@ impl<'c> BlockChecker<'c> {
             locals,
             instance_units,
             index_shapes: std::mem::take(&mut self.index_shapes),
+            port_shapes: std::mem::take(&mut self.port_shapes)
+                .into_iter()
+                .filter_map(|(key, shape)| Some((key, shape?)))
+                .collect(),
         }
     }
 
@@ -571,7 +589,62 @@ impl<'c> BlockChecker<'c> {
             .clone()?;
         let vars = self.instance_vars.get(instance.index())?.clone();
         let unit = substitute(&declared.unit, &vars)?;
+        let declared = if declared.shape == Shape::Vector(0) {
+            Ty {
+                shape: self.sized_port_shape(instance, child, port)?,
+                unit: declared.unit,
+            }
+        } else {
+            declared
+        };
         Some(declared.with_unit(unit))
+    }
+
+    /// The shape of a port that a native primitive sizes from a param
+    /// (`super::sized_ports`): from the static shape of the instance's argument for that
+    /// param, else of the param's default. `None` (and no report: the argument's own
+    /// errors are reported where it is checked) when there is none.
+    fn sized_port_shape(
+        &mut self,
+        instance: InstanceId,
+        child: BlockId,
+        port: LocalId,
+    ) -> Option<Shape> {
+        if let Some(known) = self.port_shapes.get(&(instance, port)) {
+            return *known;
+        }
+        let child_block = self.program.block(child);
+        let shape = super::sized_ports::sizing_param(
+            &child_block.name.name,
+            &child_block.local(port).name.name,
+        )
+        .and_then(|(param, extent)| {
+            let param_id = child_block
+                .locals
+                .iter()
+                .position(|local| local.kind == LocalKind::Param && local.name.name == param)?;
+            let argument = self
+                .block()?
+                .instances
+                .get(instance.index())?
+                .args
+                .iter()
+                .find(|arg| arg.target.is_some_and(|target| target.index() == param_id));
+            let found = match argument {
+                // Inferred again where the argument is checked; the reports are that
+                // check's, so this look at its shape reports nothing.
+                Some(argument) => {
+                    let reported = self.diagnostics.len();
+                    let found = self.infer(&argument.value);
+                    self.diagnostics.truncate(reported);
+                    found?.shape
+                }
+                None => default_shape(child_block.locals.get(param_id)?.value.as_ref()?)?,
+            };
+            super::sized_ports::port_shape(found, extent)
+        });
+        self.port_shapes.insert((instance, port), shape);
+        shape
     }
 
     /// The type of a local (lets inferred on first use).
@@ -1532,4 +1605,19 @@ fn unit_hint(
         return Some("divide by a time (e.g. a time constant) to get there".to_string());
     }
     Some(format!("the two differ by a factor in {ratio_text}"))
+}
+
+/// The shape of a literal default (a number, a vector or a matrix of numbers), without
+/// checking it: what a sized port of a native instance takes when the param is not set.
+fn default_shape(value: &Expr) -> Option<Shape> {
+    match &value.kind {
+        ExprKind::Number { .. } => Some(Shape::Scalar),
+        ExprKind::WithUnit { value, .. } => default_shape(value),
+        ExprKind::Vector(elements) => Some(Shape::Vector(elements.len() as u32)),
+        ExprKind::Matrix(rows) => Some(Shape::Matrix(
+            rows.len() as u32,
+            rows.first().map(Vec::len).unwrap_or(0) as u32,
+        )),
+        _ => None,
+    }
 }

@@ -9,6 +9,7 @@ mod constant;
 pub mod consteval;
 pub mod infer;
 pub mod loops;
+pub mod sized_ports;
 mod structure;
 mod study;
 pub mod types;

@@ -788,6 +788,16 @@ fn path_type(checker: &mut BlockChecker, path: &SignalPath, span: Span) -> Optio
         .clone()?;
     let unit = substitute_terms(&ty.unit, &units)?;
     let mut ty = ty.with_unit(unit);
+    // A port a native primitive sizes from its params has its instance's shape.
+    if ty.shape == Shape::Vector(0)
+        && let Some(step) = path.instances.last()
+    {
+        ty.shape = *scope
+            .block_types
+            .get(step.parent.index())?
+            .port_shapes
+            .get(&(step.instance, local))?;
+    }
     for component in &path.components {
         ty = match &component.kind {
             ExprKind::Field { field, .. } => checker.field_of(ty, field)?,

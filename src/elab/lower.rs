@@ -326,6 +326,7 @@ pub fn elaborate_with(
         }
         None => None,
     };
+    let discrete = lowering.discrete_updates();
     if !lowering.diagnostics.is_empty() {
         return Err(lowering.diagnostics);
     }
@@ -344,8 +345,7 @@ pub fn elaborate_with(
             .map(|state| state.slots.start as usize)
             .collect(),
         records: recorded,
-        discrete: lowering
-            .discrete_updates()
+        discrete: discrete
             .into_iter()
             .chain(model.modes.iter().map(mode_update))
             .collect(),
@@ -410,7 +410,7 @@ pub fn param_units(
         .collect()
 }
 
-impl Lowering<'_> {
+impl<'p> Lowering<'p> {
     fn ty(&self, block: BlockId, local: LocalId) -> Option<&Ty> {
         self.checked
             .block_types
@@ -660,9 +660,16 @@ impl Lowering<'_> {
         }
         let place = |this: &mut Self, node: usize, index: usize, count: &mut u32| {
             let block = this.nodes[node].block;
-            let Some(shape) = this.ty(block, LocalId(index as u32)).map(|ty| ty.shape) else {
+            let Some(mut shape) = this.ty(block, LocalId(index as u32)).map(|ty| ty.shape) else {
                 return;
             };
+            // A port that a primitive sizes from its params (`check::sized_ports`).
+            if shape == Shape::Vector(0) {
+                let Some(sized) = this.sized_port_shape(node, index) else {
+                    return;
+                };
+                shape = sized;
+            }
             this.nodes[node].slots[index] = Some(SlotRange {
                 start: *count,
                 shape,
@@ -1047,6 +1054,109 @@ impl Lowering<'_> {
         constant_values(node.params.get(index)?.as_ref()?)
     }
 
+    /// A native instance's param by name, as numbers; a param without a value that folds
+    /// to numbers is reported (E010) at its argument, or at the instance, and is `None`
+    /// (never silently a default).
+    fn native_numbers(&mut self, node: usize, name: &str) -> Option<Vec<f64>> {
+        let values = self.native_param(node, name);
+        if values.is_none() {
+            self.report_native_param(node, name);
+        }
+        values
+    }
+
+    fn report_native_param(&mut self, node: usize, name: &str) {
+        let block = self.program.block(self.nodes[node].block);
+        let index = block
+            .locals
+            .iter()
+            .position(|local| local.kind == LocalKind::Param && local.name.name == name);
+        let instance = self.instance_of(node);
+        let argument = instance.and_then(|instance| {
+            instance
+                .args
+                .iter()
+                .find(|arg| arg.target.map(LocalId::index) == index && index.is_some())
+        });
+        let (span, label) = match (argument, instance) {
+            (Some(argument), _) => (argument.value.span, "not a constant of numbers"),
+            (None, Some(instance)) => (instance.name.span, "this instance"),
+            (None, None) => (block.name.span, "this primitive"),
+        };
+        let what = if index.is_none() {
+            "is not declared"
+        } else if argument.is_some() {
+            "has a value that blk cannot fold to numbers before the run"
+        } else {
+            "has no value"
+        };
+        self.diagnostics.push(
+            Diagnostic::new(
+                Code::NativeParam,
+                format!(
+                    "param `{name}` of `{}` ({}) {what}",
+                    self.nodes[node].path, block.name.name
+                ),
+                span,
+                label,
+            )
+            .with_help(format!(
+                "give `{name}` as numbers: a number, or a vector or matrix literal of constants and params (`[0, 2; -8, -2.4]`, not `2 * [0, 1; -4, -1.2]` or a call that makes a vector)"
+            )),
+        );
+    }
+
+    /// The instance statement that made a node, in its parent's block (`None` for the
+    /// sim's model).
+    fn instance_of(&self, node: usize) -> Option<&'p Instance> {
+        let program = self.program;
+        let parent = self.nodes[node].parent?;
+        let position = self.nodes[parent]
+            .children
+            .iter()
+            .position(|children| children.contains(&node))?;
+        program
+            .block(self.nodes[parent].block)
+            .instances
+            .get(position)
+    }
+
+    /// The shape of a native param's value as written (a vector, a matrix literal).
+    fn native_shape(&self, node: usize, name: &str) -> Option<Shape> {
+        let node = &self.nodes[node];
+        let index = self
+            .program
+            .block(node.block)
+            .locals
+            .iter()
+            .position(|local| local.kind == LocalKind::Param && local.name.name == name)?;
+        constant_shape(node.params.get(index)?.as_ref()?)
+    }
+
+    /// The shape of a port that its primitive sizes from a param (`check::sized_ports`):
+    /// the shape the checker gave the instance's port, which the parent's equations were
+    /// checked against (for the sim's model itself, from the folded param).
+    fn sized_port_shape(&self, node: usize, index: usize) -> Option<Shape> {
+        let block = self.program.block(self.nodes[node].block);
+        let local = block.locals.get(index)?;
+        let (param, extent) =
+            crate::check::sized_ports::sizing_param(&block.name.name, &local.name.name)?;
+        if let Some(parent) = self.nodes[node].parent {
+            let position = self.nodes[parent]
+                .children
+                .iter()
+                .position(|children| children.contains(&node))?;
+            return self
+                .checked
+                .block_types
+                .get(self.nodes[parent].block.index())?
+                .port_shapes
+                .get(&(InstanceId(position as u32), LocalId(index as u32)))
+                .copied();
+        }
+        crate::check::sized_ports::port_shape(self.native_shape(node, param)?, extent)
+    }
+
     /// A native instance's port slots by name.
     fn native_port(&self, node: usize, name: &str) -> Option<SlotRange> {
         let node = &self.nodes[node];
@@ -1065,19 +1175,37 @@ impl Lowering<'_> {
     /// The linear filter of a transfer-function or state-space primitive node (a
     /// diagnostic when its coefficients do not describe one).
     fn linear_filter(&mut self, node: usize) -> Option<super::native::LinearFilter> {
-        use super::native::{LinearFilter, Primitive, primitive};
+        use super::native::{LinearFilter, MatrixParam, Primitive, primitive};
         let block = self.program.block(self.nodes[node].block);
         let kind = match primitive(block) {
             Ok(kind) if block.native => kind,
             _ => return None,
         };
-        let coefficients =
-            |name: &str| -> Vec<f64> { self.native_param(node, name).unwrap_or_default() };
+        let names: &[&str] = match kind {
+            Primitive::TransferFunction
+            | Primitive::ProperTransferFunction
+            | Primitive::PolynomialFilter => &["num", "den"],
+            Primitive::StateSpace | Primitive::StateSpaceMimo => &["a", "b", "c", "d", "x0"],
+            _ => return None,
+        };
+        // Every coefficient param, each missing or malformed one reported.
+        let values: Vec<Option<Vec<f64>>> = names
+            .iter()
+            .map(|name| self.native_numbers(node, name))
+            .collect();
+        let values: Vec<Vec<f64>> = values.into_iter().collect::<Option<_>>()?;
+        let coefficients = |name: &str| -> &[f64] {
+            names
+                .iter()
+                .position(|known| *known == name)
+                .and_then(|index| values.get(index))
+                .map_or(&[], Vec::as_slice)
+        };
         let (filter, help) = match kind {
             Primitive::TransferFunction | Primitive::ProperTransferFunction => (
                 LinearFilter::from_transfer_function(
-                    &coefficients("num"),
-                    &coefficients("den"),
+                    coefficients("num"),
+                    coefficients("den"),
                     kind == Primitive::TransferFunction,
                 ),
                 "num and den list coefficients in descending powers of s: 1/(0.5 s + 1) is num = [1], den = [0.5, 1]",
@@ -1086,7 +1214,7 @@ impl Lowering<'_> {
                 // BOOM eq. 80 lists N0 … NN and D0 … DN in ascending powers of s; zero
                 // coefficients of the highest powers do not count towards the order.
                 let descending = |name: &str| -> Vec<f64> {
-                    let mut list = coefficients(name);
+                    let mut list = coefficients(name).to_vec();
                     while list.len() > 1 && list.last() == Some(&0.0) {
                         list.pop();
                     }
@@ -1104,32 +1232,93 @@ impl Lowering<'_> {
             }
             Primitive::StateSpace => (
                 LinearFilter::from_state_space(
-                    &coefficients("a"),
-                    &coefficients("b"),
-                    &coefficients("c"),
+                    coefficients("a"),
+                    coefficients("b"),
+                    coefficients("c"),
                     coefficients("d").first().copied().unwrap_or(0.0),
-                    &coefficients("x0"),
+                    coefficients("x0"),
                 ),
                 "for n states: a is n×n (a matrix literal or n² numbers, row-major), b and c have n elements, x0 n or none",
             ),
-            _ => return None,
+            _ => {
+                let matrix = |name: &'static str| {
+                    let values = coefficients(name);
+                    let (rows, columns) = self
+                        .native_shape(node, name)
+                        .and_then(crate::check::sized_ports::matrix_extents)
+                        .map_or((1, values.len()), |(r, c)| (r as usize, c as usize));
+                    MatrixParam {
+                        values,
+                        rows,
+                        columns,
+                    }
+                };
+                let filter = LinearFilter::from_state_space_mimo(
+                    matrix("a"),
+                    matrix("b"),
+                    matrix("c"),
+                    matrix("d"),
+                    coefficients("x0"),
+                )
+                .and_then(|filter| self.check_mimo_ports(node, filter));
+                (
+                    filter,
+                    "for n states, m inputs and p outputs: a is n×n, b n×m, c p×n, d p×m (or `[0]`), written as matrix literals row after row (a column is `[0; 1]`, a row `[1, 0]`); x0 has n values or one",
+                )
+            }
         };
         match filter {
             Ok(filter) => Some(filter),
             Err(message) => {
+                let (span, label) = match self.instance_of(node) {
+                    Some(instance) => (instance.name.span, "this instance"),
+                    None => (block.name.span, "this primitive"),
+                };
                 let diagnostic = Diagnostic::new(
                     Code::InvalidArgument,
                     format!(
                         "`{}` ({}) {message}",
                         self.nodes[node].path, block.name.name
                     ),
-                    block.name.span,
-                    "this primitive",
+                    span,
+                    label,
                 )
                 .with_help(help);
                 self.diagnostics.push(diagnostic);
                 None
             }
+        }
+    }
+
+    /// A multiple-input, multiple-output filter whose sizes agree with its ports as the
+    /// checker sized them (they come from the same params; a difference would be a bug of
+    /// blk, reported rather than run).
+    fn check_mimo_ports(
+        &self,
+        node: usize,
+        filter: super::native::LinearFilter,
+    ) -> Result<super::native::LinearFilter, String> {
+        let block = self.program.block(self.nodes[node].block);
+        let port = |name: &str| {
+            let index = block.locals.iter().position(|local| {
+                matches!(local.kind, LocalKind::Input | LocalKind::Output)
+                    && local.name.name == name
+            })?;
+            self.sized_port_shape(node, index)
+        };
+        let (u, y) = (port("u"), port("y"));
+        if u == Some(Shape::Vector(filter.inputs as u32))
+            && y == Some(Shape::Vector(filter.outputs as u32))
+        {
+            Ok(filter)
+        } else {
+            Err(format!(
+                "has {} inputs and {} outputs, but its ports were checked as u: {} and y: {}",
+                filter.inputs,
+                filter.outputs,
+                u.map_or("unknown".to_string(), |shape| shape.to_string()),
+                y.map_or("unknown".to_string(), |shape| shape.to_string()),
+            ))
         }
     }
 
@@ -1183,14 +1372,35 @@ impl Lowering<'_> {
                     .reduce(|a, b| FlatExpr::Binary(BinOp::Add, Box::new(a), Box::new(b)))
                     .unwrap_or_else(|| FlatExpr::Const(vec![0.0], Shape::Scalar))
             };
-            let mut output: Vec<(f64, FlatExpr)> =
-                (0..n).map(|k| (filter.c[k], state(k))).collect();
-            output.push((filter.d, FlatExpr::Slots(u)));
-            equations.push(FlatEquation {
-                target: y,
-                expr: combination(output),
-                origin: origin("y"),
-            });
+            let (m, p) = (filter.inputs, filter.outputs);
+            // Input j and output i: the port itself when it is a scalar (the
+            // single-input, single-output primitives), else its element.
+            let input = |j: usize| match u.shape {
+                Shape::Scalar => FlatExpr::Slots(u),
+                _ => FlatExpr::Slots(SlotRange {
+                    start: u.start + j as u32,
+                    shape: Shape::Scalar,
+                }),
+            };
+            let outputs: Vec<FlatExpr> = (0..p)
+                .map(|i| {
+                    let mut terms: Vec<(f64, FlatExpr)> =
+                        (0..n).map(|k| (filter.c[i * n + k], state(k))).collect();
+                    terms.extend((0..m).map(|j| (filter.d[i * m + j], input(j))));
+                    combination(terms)
+                })
+                .collect();
+            let expr = match (y.shape, outputs.len()) {
+                (Shape::Scalar, 1) => outputs.into_iter().next(),
+                _ => Some(FlatExpr::Concat(outputs, y.shape)),
+            };
+            if let Some(expr) = expr {
+                equations.push(FlatEquation {
+                    target: y,
+                    expr,
+                    origin: origin("y"),
+                });
+            }
             if n == 0 {
                 continue;
             }
@@ -1208,7 +1418,7 @@ impl Lowering<'_> {
             for i in 0..n {
                 let mut terms: Vec<(f64, FlatExpr)> =
                     (0..n).map(|j| (filter.a[i * n + j], state(j))).collect();
-                terms.push((filter.b[i], FlatExpr::Slots(u)));
+                terms.extend((0..m).map(|j| (filter.b[i * m + j], input(j))));
                 equations.push(FlatEquation {
                     target: SlotRange {
                         start: slots.start + state_total + i as u32,
@@ -1222,17 +1432,49 @@ impl Lowering<'_> {
     }
 
     /// The held values of the native primitives, in instance order.
-    fn discrete_updates(&self) -> Vec<DiscreteUpdate> {
+    fn discrete_updates(&mut self) -> Vec<DiscreteUpdate> {
         let mut updates = Vec::new();
-        for (index, node) in self.nodes.iter().enumerate() {
-            let block = self.program.block(node.block);
+        for index in 0..self.nodes.len() {
+            let block = self.program.block(self.nodes[index].block);
             if !block.native {
                 continue;
             }
             let Ok(primitive) = super::native::primitive(block) else {
                 continue;
             };
-            let param = |name: &str| self.native_param(index, name).unwrap_or_default();
+            use super::native::Primitive;
+            // Continuous: elaborated into states and equations instead (`linear_filter`).
+            if matches!(
+                primitive,
+                Primitive::TransferFunction
+                    | Primitive::ProperTransferFunction
+                    | Primitive::PolynomialFilter
+                    | Primitive::StateSpace
+                    | Primitive::StateSpaceMimo
+            ) {
+                continue;
+            }
+            // Every param the primitive declares (each missing or malformed one reported);
+            // one is read as a scalar by its first value (the checker made it a scalar).
+            let mut known = HashMap::new();
+            let mut missing = false;
+            for local in block
+                .locals
+                .iter()
+                .filter(|local| local.kind == LocalKind::Param)
+            {
+                match self.native_numbers(index, &local.name.name) {
+                    Some(values) => {
+                        known.insert(local.name.name.as_str(), values);
+                    }
+                    None => missing = true,
+                }
+            }
+            if missing {
+                continue;
+            }
+            let node = &self.nodes[index];
+            let param = |name: &str| known.get(name).cloned().unwrap_or_default();
             let slots = |name: &str| self.native_port(index, name);
             // The latches' trip level or threshold.
             let level = || param("level").first().copied().unwrap_or(0.0);
@@ -1282,11 +1524,12 @@ impl Lowering<'_> {
                     },
                     _ => continue,
                 },
-                // Continuous: elaborated into states and equations instead.
+                // Continuous: skipped above.
                 super::native::Primitive::TransferFunction
                 | super::native::Primitive::ProperTransferFunction
                 | super::native::Primitive::PolynomialFilter
-                | super::native::Primitive::StateSpace => continue,
+                | super::native::Primitive::StateSpace
+                | super::native::Primitive::StateSpaceMimo => continue,
             };
             updates.push(DiscreteUpdate {
                 target,
@@ -1785,6 +2028,17 @@ fn component_names(shape: Shape) -> Vec<String> {
         Shape::Matrix(r, c) => (1..=r)
             .flat_map(|i| (1..=c).map(move |j| format!("[{i},{j}]")))
             .collect(),
+    }
+}
+
+/// The shape of a constant flat expression as written (what [`constant_values`] reads).
+fn constant_shape(expr: &FlatExpr) -> Option<Shape> {
+    match expr {
+        FlatExpr::Const(_, shape) | FlatExpr::Concat(_, shape) => Some(*shape),
+        FlatExpr::Unary(UnaryOp::Neg, inner) => constant_shape(inner),
+        FlatExpr::Element(..) | FlatExpr::Binary(..) => Some(Shape::Scalar),
+        FlatExpr::Row(_, _, columns) => Some(Shape::Vector(*columns)),
+        _ => None,
     }
 }
 

@@ -20,6 +20,9 @@ pub enum Primitive {
     ProperTransferFunction,
     /// x' = A x + B u, y = C x + D u (single input, single output).
     StateSpace,
+    /// x' = A x + B u, y = C x + D u with u of m values and y of p
+    /// (`StateSpaceMimo`, `FcsStateSpaceFilterMimo`).
+    StateSpaceMimo,
     /// `FcsPolynomialFilter`: `u` through N(s)/D(s), coefficients in ascending powers of s
     /// (BOOM eq. 80), proper.
     PolynomialFilter,
@@ -44,8 +47,10 @@ pub const PRIMITIVES: &[&str] = &[
     "TransferFunction",
     "ProperTransferFunction",
     "StateSpace",
+    "StateSpaceMimo",
     "FcsPolynomialFilter",
     "FcsStateSpaceFilter",
+    "FcsStateSpaceFilterMimo",
     "FcsTrigger",
     "FcsPositiveTrigger",
     "FcsHold",
@@ -53,19 +58,43 @@ pub const PRIMITIVES: &[&str] = &[
     "FcsCrossingValue",
 ];
 
-/// A single-input, single-output linear filter x' = A x + B u, y = C x + D u, x(0) = x0.
+/// A linear filter x' = A x + B u, y = C x + D u, x(0) = x0, with n states, m inputs and
+/// p outputs (m = p = 1 for the single-input, single-output primitives).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinearFilter {
     /// A, n×n, row-major.
     pub a: Vec<f64>,
-    /// B, n.
+    /// B, n×m, row-major.
     pub b: Vec<f64>,
-    /// C, n.
+    /// C, p×n, row-major.
     pub c: Vec<f64>,
-    /// D.
-    pub d: f64,
+    /// D, p×m, row-major.
+    pub d: Vec<f64>,
     /// The initial state, n numbers.
     pub x0: Vec<f64>,
+    /// m, the number of inputs.
+    pub inputs: usize,
+    /// p, the number of outputs.
+    pub outputs: usize,
+}
+
+/// A matrix param of the multiple-input, multiple-output state space: its values (row
+/// after row) and its rows and columns as written (a vector is one row, as MATLAB reads
+/// `[1, 2]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MatrixParam<'v> {
+    /// The values, row-major.
+    pub values: &'v [f64],
+    /// Rows.
+    pub rows: usize,
+    /// Columns.
+    pub columns: usize,
+}
+
+impl MatrixParam<'_> {
+    fn extents(&self) -> String {
+        format!("{}×{}", self.rows, self.columns)
+    }
 }
 
 impl LinearFilter {
@@ -97,8 +126,10 @@ impl LinearFilter {
             a: matrix,
             b: input,
             c: output,
-            d: b0,
+            d: vec![b0],
             x0: vec![0.0; n],
+            inputs: 1,
+            outputs: 1,
         })
     }
 
@@ -139,19 +170,71 @@ impl LinearFilter {
             a: a.to_vec(),
             b: b.to_vec(),
             c: c.to_vec(),
-            d,
-            // One value is every state's, as in Simulink's State-Space block.
-            x0: match x0 {
-                [] => vec![0.0; n],
-                [all] => vec![*all; n],
-                _ => x0.to_vec(),
+            d: vec![d],
+            x0: initial_state(x0, n),
+            inputs: 1,
+            outputs: 1,
+        })
+    }
+
+    /// The multiple-input, multiple-output state space, sized as Simulink's State-Space
+    /// block: n = B's rows, m = B's columns, p = C's rows; A n×n (a matrix, or n² numbers
+    /// row after row), C p×n, D p×m (or a single 0: zero), x0 n numbers or one for all
+    /// (none: zero). A wrong size is an error naming every matrix's size.
+    pub fn from_state_space_mimo(
+        a: MatrixParam,
+        b: MatrixParam,
+        c: MatrixParam,
+        d: MatrixParam,
+        x0: &[f64],
+    ) -> Result<LinearFilter, String> {
+        let (n, m, p) = (b.rows, b.columns, c.rows);
+        let a_fits = a.values.len() == n * n && (a.rows == 1 || (a.rows == n && a.columns == n));
+        let d_zero = d.values.len() == 1 && d.values[0] == 0.0;
+        let d_fits = (d.rows == p && d.columns == m) || d_zero;
+        if n == 0 || m == 0 || p == 0 || !a_fits || c.columns != n || !d_fits {
+            return Err(format!(
+                "needs A n×n, B n×m, C p×n and D p×m (n states, m inputs, p outputs; B gives n = {n} and m = {m}, C gives p = {p}): found A {}, B {}, C {}, D {}",
+                a.extents(),
+                b.extents(),
+                c.extents(),
+                d.extents()
+            ));
+        }
+        if x0.len() > 1 && x0.len() != n {
+            return Err(format!(
+                "needs an initial state x0 of n = {n} elements, or one for all: found {}",
+                x0.len()
+            ));
+        }
+        if a.values
+            .iter()
+            .chain(b.values)
+            .chain(c.values)
+            .chain(d.values)
+            .chain(x0)
+            .any(|x| !x.is_finite())
+        {
+            return Err("has a coefficient that is not finite".to_string());
+        }
+        Ok(LinearFilter {
+            a: a.values.to_vec(),
+            b: b.values.to_vec(),
+            c: c.values.to_vec(),
+            d: if d_zero && p * m != 1 {
+                vec![0.0; p * m]
+            } else {
+                d.values.to_vec()
             },
+            x0: initial_state(x0, n),
+            inputs: m,
+            outputs: p,
         })
     }
 
     /// Number of states.
     pub fn order(&self) -> usize {
-        self.b.len()
+        self.x0.len()
     }
 }
 
@@ -218,6 +301,11 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
         "StateSpace" | "FcsStateSpaceFilter" => {
             (Primitive::StateSpace, &["a", "b", "c", "d", "x0"], &["u"])
         }
+        "StateSpaceMimo" | "FcsStateSpaceFilterMimo" => (
+            Primitive::StateSpaceMimo,
+            &["a", "b", "c", "d", "x0"],
+            &["u"],
+        ),
         "FcsPolynomialFilter" => (Primitive::PolynomialFilter, &["num", "den"], &["u"]),
         "FcsTrigger" => (Primitive::Trigger, &["level"], &["u"]),
         "FcsPositiveTrigger" => (Primitive::PositiveTrigger, &["level"], &["u"]),
@@ -247,6 +335,16 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
         ));
     }
     Ok(primitive)
+}
+
+/// The initial state of n states: the values given, one value for every state (as in
+/// Simulink's State-Space block), or zero when none is given.
+fn initial_state(x0: &[f64], n: usize) -> Vec<f64> {
+    match x0 {
+        [] => vec![0.0; n],
+        [all] => vec![*all; n],
+        _ => x0.to_vec(),
+    }
 }
 
 fn list(names: &[&str]) -> String {

@@ -1,8 +1,17 @@
 //! Transfer-function primitives through `blk run`, against analytic step responses (RK4
 //! at 1 ms: the global error is O(dt⁴), far below the 1e-10 tolerance), a state space's
-//! initial state, and their coefficient errors.
+//! initial state, the multiple-input, multiple-output state space against closed forms
+//! (both evaluators, bit for bit), and their coefficient, size and param errors.
 
-use crate::support::blk;
+use std::path::Path;
+
+use blk::cli::DiskLoader;
+use blk::elab::elaborate;
+use blk::front;
+use blk::resolve::RootSource;
+use blk::resolve::hir::StudyId;
+
+use crate::support::{blk, logged_rows};
 
 #[test]
 fn step_responses_match_the_analytic_ones() {
@@ -65,4 +74,109 @@ fn bad_coefficients_are_reported_before_the_run() {
         "{stderr}"
     );
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// `tests/models/mimo.blk`: two decoupled lags with different constant inputs and initial
+/// states (2 states, 2 inputs, 3 outputs), and a coupled 2-in, 2-out system with a full D,
+/// whose solution is worked out in the model's doc comments (eigenvalues -1 and -2,
+/// eigenvectors [1, -1] and [1, -2]). RK4 at 1 ms: the local error of a step is about
+/// (λh)⁵/5! ≈ 3e-16 for λ = 2/s, so after 5 000 steps the integration error is near 1e-12
+/// and rounding of the same order; 1e-10 leaves a margin and is still far below what a
+/// transposed B, C or D would give (differences of order 1). The compiled evaluator and
+/// the tree-walking oracle must agree bit for bit.
+#[test]
+fn mimo_state_spaces_match_their_closed_forms() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models/mimo.blk");
+    let analysis = front::analyze(&DiskLoader, &[RootSource::Path(path)]);
+    assert!(
+        !analysis.has_errors(),
+        "{}",
+        blk::cli::render_human(analysis.sources(), &analysis.diagnostics, 80)
+    );
+    let index = analysis
+        .program
+        .studies
+        .iter()
+        .position(|study| study.name.name == "mimo")
+        .expect("the sim exists");
+    let elaborated = elaborate(&analysis.program, &analysis.checked, StudyId(index as u32))
+        .expect("the sim elaborates");
+    let names: Vec<&str> = elaborated
+        .plan
+        .columns
+        .iter()
+        .map(|column| column.name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "lags.x",
+            "lags.y",
+            "lags.z",
+            "coupled.x",
+            "coupled.y",
+            "boom.x",
+            "boom.y",
+            "mixed.y[2]",
+        ]
+    );
+    let mut compiled = blk::eval::compile(&elaborated.model).expect("the model compiles");
+    let mut tree = blk::eval::tree(&elaborated.model);
+    let (report, rows) = logged_rows(&mut compiled, &elaborated.plan);
+    let (tree_report, tree_rows) = logged_rows(&mut tree, &elaborated.plan);
+    assert_eq!(report, tree_report);
+    assert_eq!(rows.len(), tree_rows.len());
+    for (a, b) in rows.iter().zip(&tree_rows) {
+        let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "rows differ: {a:?} vs {b:?}");
+    }
+    assert_eq!(rows.len(), 51);
+    for row in &rows {
+        let t = row[0];
+        let (e1, e2) = ((-t).exp(), (-2.0 * t).exp());
+        let lag1 = 3.0 - 2.0 * e1;
+        let lag2 = -1.0 + 1.5 * e2;
+        let coupled = [-2.5 + 3.0 * e1 - e2, -0.75 + e2];
+        let expected = [
+            lag1,
+            lag2,
+            lag1 + lag2,
+            coupled[0],
+            coupled[1],
+            coupled[0],
+            coupled[1],
+            coupled[1],
+        ];
+        for (column, want) in expected.iter().enumerate() {
+            let got = row[column + 1];
+            assert!(
+                (got - want).abs() <= 1e-10,
+                "t = {t}, {}: {got} vs {want}",
+                names[column]
+            );
+        }
+    }
+}
+
+/// Sizes that do not fit are reported before the run, each at its instance, with the sizes
+/// found and a help line; so are ports driven with the wrong length (by the checker).
+#[test]
+fn mimo_size_errors_are_reported_before_the_run() {
+    let (code, stdout, stderr) = blk(&["run", "tests/models/mimo_bad.blk", "-o", "/dev/null"]);
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    insta::assert_snapshot!("mimo_bad_sizes", stderr);
+}
+
+/// A native param whose value blk cannot fold to numbers is an error (E010) at the
+/// argument, not a silent default (a zero initial state, an empty coefficient list).
+#[test]
+fn unfoldable_native_params_are_reported() {
+    let (code, stdout, stderr) = blk(&[
+        "run",
+        "tests/models/native_param_bad.blk",
+        "-o",
+        "/dev/null",
+    ]);
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    insta::assert_snapshot!("native_param_bad", stderr);
 }

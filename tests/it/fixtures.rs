@@ -126,7 +126,8 @@ const UNREACHABLE_FROM_FIXTURES: &[&str] = &[
     "W101",
     // An elaboration limitation (no checked model should produce it): every example and
     // test model runs without it.
-    "E009",
+    "E009", // Found when a sim is elaborated, not by the checker: tests/it/filters.rs.
+    "E010",
 ];
 
 fn relative_path(path: &Path) -> std::path::PathBuf {
