@@ -571,6 +571,19 @@ impl<'p> Lowering<'p> {
                         .as_ref()
                         .and_then(|default| self.constant_expr(default, Some(id))),
                 };
+                // An unsized native param (`vec<1>`, any length) takes an override's numbers,
+                // in the shape of the value they replace when it has as many elements (a
+                // matrix stays a matrix), else as a vector.
+                if let (Some(values), Some(Shape::Vector(0))) = (self.overrides.get(&key), shape)
+                    && !values.is_empty()
+                {
+                    let replaced = value.as_ref().and_then(constant_shape);
+                    let shape = replaced
+                        .filter(|shape| shape.slot_count() == values.len())
+                        .unwrap_or(Shape::Vector(values.len() as u32));
+                    self.nodes[id].params[index] = Some(FlatExpr::Const(values.to_vec(), shape));
+                    continue;
+                }
                 self.nodes[id].params[index] = value.map(|value| match (value, shape) {
                     (FlatExpr::Const(values, _), Some(shape))
                         if values.len() == shape.slot_count() =>

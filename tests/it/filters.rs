@@ -180,3 +180,33 @@ fn unfoldable_native_params_are_reported() {
     assert_eq!(code, 1, "{stdout}{stderr}");
     insta::assert_snapshot!("native_param_bad", stderr);
 }
+
+/// `--set` reaches a coefficient list (a `vec<1>` param of any length): num = [2] makes
+/// 2/(0.5 s + 1), whose step response is 2 (1 - exp(-t/0.5)). Before, elaboration dropped
+/// such an override silently (the front end of `--set` and `vary` still gives an unsized
+/// param one element only).
+#[test]
+fn set_overrides_reach_coefficient_params() {
+    let out = std::env::temp_dir().join(format!("blk-filters-set-{}.csv", std::process::id()));
+    let path = out.to_str().unwrap_or_default().to_string();
+    let (code, _, stderr) = blk(&[
+        "run",
+        "tests/models/filters.blk",
+        "--set",
+        "model.f1.num=[2]",
+        "-o",
+        &path,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let text = std::fs::read_to_string(&out).expect("written");
+    let last: Vec<f64> = text
+        .lines()
+        .last()
+        .expect("rows")
+        .split(',')
+        .map(|c| c.parse().expect("number"))
+        .collect();
+    let want = 2.0 * (1.0 - (-last[0] / 0.5).exp());
+    assert!((last[1] - want).abs() <= 1e-10, "{} vs {want}", last[1]);
+    let _ = std::fs::remove_file(&out);
+}
