@@ -2,8 +2,8 @@
 //! (DESIGN §4; the Simulink and SystemBuild semantics of a switch).
 //!
 //! In: the ordered equations of a flat model and its initial equations. Out: the same
-//! equations, where each `if` of an equation the state derivatives depend on reads, instead
-//! of each ordering comparison `a < b`, `a <= b`, `a > b`, `a >= b` in its condition, a held
+//! equations, where each `if` (and each `sign`, below) of an equation the state derivatives
+//! depend on reads, instead of each ordering comparison `a < b`, `a <= b`, `a > b`, `a >= b` in its condition, a held
 //! boolean slot — its *mode* — plus, per mode, two new equations after all others: the
 //! comparison itself (`cond`) and its switching function (`switching`, `a - b` for `>` and
 //! `>=`, `b - a` for `<` and `<=`, positive where the comparison holds). The runner
@@ -24,6 +24,20 @@
 //! domain and fault; and a comparison that itself holds such an operation where it is only
 //! evaluated lazily (in a branch, or right of `and` / `or`). Identical comparisons share one
 //! mode. Equations outside the derivative cone (logged signals, warnings) are unchanged.
+//!
+//! `sign(x)` in the derivative cone is a switch too (Simulink's Sign block detects its zero
+//! crossings): it becomes `if x > 0 then 1 else if x < 0 then -1 else sign(x) · 0`, with
+//! both comparisons frozen into modes (shared with the same comparisons of `if`s), element
+//! by element on a vector or matrix; the last branch is 0, or NaN for a NaN. Where `x`
+//! slides along 0 (Coulomb friction, a bang-bang loop at its set point) the runner's
+//! chattering guard keeps the steps. Left live: a `sign` that may guard a domain or a
+//! singular value — in a live `if` condition (one kept live by the rule above), in an
+//! equality of numbers, in the arguments of a restricted operation (`sqrt(x · sign(x))`),
+//! or of an argument that holds one where it is evaluated lazily — and one of an
+//! expression whose shape this module cannot read off (a call other than the element-wise
+//! and scalar built-ins). `floor`, `ceil`, `round`, `rem` and `mod` stay live everywhere:
+//! like Simulink's Rounding Function and Quantizer blocks, they have no zero-crossing
+//! detection.
 
 use std::collections::HashMap;
 
@@ -58,11 +72,12 @@ pub(super) fn freeze(
         base,
         found: Vec::new(),
         keys: HashMap::new(),
+        guarded: 0,
     };
     let mut rewritten = Vec::new();
     for (index, in_cone) in cone.iter().enumerate() {
         let equation = &freezer.equations[index];
-        if !*in_cone || !contains_if(&equation.expr) {
+        if !*in_cone || !contains_switch(&equation.expr) {
             continue;
         }
         let expr = freezer.expr(&equation.expr, false, index);
@@ -75,7 +90,7 @@ pub(super) fn freeze(
         equations[index].expr = expr;
     }
     let mut modes = Vec::with_capacity(found.len());
-    for (number, (op, a, b, owner)) in found.into_iter().enumerate() {
+    for (number, (op, a, b, owner, what)) in found.into_iter().enumerate() {
         let mode = base + 3 * number as u32;
         let (cond, switching) = (mode + 1, mode + 2);
         let (high, low) = match op {
@@ -84,7 +99,7 @@ pub(super) fn freeze(
         };
         let origin = equations[owner].origin.clone();
         let origin = Origin {
-            what: format!("{} (if condition)", origin.what),
+            what: format!("{} ({what})", origin.what),
             ..origin
         };
         let boolean = |start: u32| SlotRange {
@@ -120,8 +135,9 @@ pub(super) fn freeze(
     modes
 }
 
-/// The comparisons found, in order: operator, operands, the equation that had it first.
-type Found = (BinOp, FlatExpr, FlatExpr, usize);
+/// The comparisons found, in order: operator, operands, the equation that had it first and
+/// what it came from there (`if condition`, `sign`).
+type Found = (BinOp, FlatExpr, FlatExpr, usize, &'static str);
 
 struct Freezer<'a> {
     equations: &'a [FlatEquation],
@@ -133,6 +149,10 @@ struct Freezer<'a> {
     found: Vec<Found>,
     /// Index in `found` by the comparison's text (identical comparisons share a mode).
     keys: HashMap<String, usize>,
+    /// Above 0 while rewriting what may guard a restricted domain or a singular value
+    /// (a live `if` condition, an equality of numbers, a restricted operation's
+    /// arguments): `sign` stays live there.
+    guarded: u32,
 }
 
 impl Freezer<'_> {
@@ -145,12 +165,37 @@ impl Freezer<'_> {
                 let other = self.expr(b, true, owner);
                 let cond = if restricted(a) || restricted(b) {
                     // The branches may be what the condition guards: keep it live.
-                    self.expr(c, lazy, owner)
+                    self.guarded(|this| this.expr(c, lazy, owner))
                 } else {
                     self.cond(c, lazy, 0, owner)
                 };
                 FlatExpr::If(boxed(cond), boxed(then), boxed(other))
             }
+            FlatExpr::Binary(..) | FlatExpr::Call(..) if restricted_here(expr) => {
+                // A restricted operation: a sign in its arguments may keep them in its
+                // domain (`sqrt(x * sign(x))`), and frozen would not.
+                self.guarded(|this| this.children(expr, lazy, owner))
+            }
+            FlatExpr::Compare(BinOp::Eq | BinOp::Ne, a, _) if !boolean(a) => {
+                // An equality of numbers, live, usually guards a singular value.
+                self.guarded(|this| this.children(expr, lazy, owner))
+            }
+            FlatExpr::Call(Builtin::Sign, args) if self.guarded == 0 => match args.as_slice() {
+                [x] if live(x) && !(lazy && restricted(x)) => match shape(x) {
+                    Some(shape) => self.sign(x, shape, lazy, owner),
+                    None => self.children(expr, lazy, owner),
+                },
+                _ => self.children(expr, lazy, owner),
+            },
+            _ => self.children(expr, lazy, owner),
+        }
+    }
+
+    /// `expr` with its operands rewritten by [`Freezer::expr`], its own node unchanged.
+    fn children(&mut self, expr: &FlatExpr, lazy: bool, owner: usize) -> FlatExpr {
+        let boxed = |e: FlatExpr| Box::new(e);
+        match expr {
+            FlatExpr::If(..) => self.expr(expr, lazy, owner),
             FlatExpr::Const(..) | FlatExpr::Slots(_) | FlatExpr::Time => expr.clone(),
             FlatExpr::Unary(op, a) => FlatExpr::Unary(*op, boxed(self.expr(a, lazy, owner))),
             FlatExpr::Binary(op, a, b) => {
@@ -190,6 +235,55 @@ impl Freezer<'_> {
         }
     }
 
+    /// `f` with signs kept live (see [`Freezer::guarded`]'s field).
+    fn guarded(&mut self, f: impl FnOnce(&mut Self) -> FlatExpr) -> FlatExpr {
+        self.guarded += 1;
+        let expr = f(self);
+        self.guarded -= 1;
+        expr
+    }
+
+    /// `sign(x)` (x of `shape`, live) read from the modes of `x > 0` and `x < 0`, element
+    /// by element: `if x > 0 then 1 else if x < 0 then -1 else sign(x) · 0`. The last
+    /// branch is 0 for every number and keeps a NaN a NaN.
+    fn sign(&mut self, x: &FlatExpr, shape: Shape, lazy: bool, owner: usize) -> FlatExpr {
+        let element = |offset: u32| match shape {
+            Shape::Scalar => x.clone(),
+            _ => FlatExpr::Element(Box::new(x.clone()), offset),
+        };
+        let scalar = |this: &mut Self, offset: u32| {
+            let x = element(offset);
+            let zero = FlatExpr::Const(vec![0.0], Shape::Scalar);
+            let one = |value: f64| Box::new(FlatExpr::Const(vec![value], Shape::Scalar));
+            let positive = this.mode(BinOp::Gt, &x, &zero, owner, "sign");
+            let negative = this.mode(BinOp::Lt, &x, &zero, owner, "sign");
+            let live = FlatExpr::Call(Builtin::Sign, vec![this.expr(&x, lazy, owner)]);
+            let rest = FlatExpr::Binary(BinOp::Mul, Box::new(live), Box::new(zero));
+            FlatExpr::If(
+                Box::new(positive),
+                one(1.0),
+                Box::new(FlatExpr::If(Box::new(negative), one(-1.0), Box::new(rest))),
+            )
+        };
+        match shape {
+            Shape::Vector(n) => FlatExpr::Concat((0..n).map(|i| scalar(self, i)).collect(), shape),
+            Shape::Matrix(rows, columns) => FlatExpr::Concat(
+                (0..rows)
+                    .map(|row| {
+                        FlatExpr::Concat(
+                            (0..columns)
+                                .map(|column| scalar(self, row * columns + column))
+                                .collect(),
+                            Shape::Vector(columns),
+                        )
+                    })
+                    .collect(),
+                shape,
+            ),
+            _ => scalar(self, 0),
+        }
+    }
+
     /// A condition with its ordering comparisons replaced by modes (`depth`: boolean
     /// signals read through so far).
     fn cond(&mut self, cond: &FlatExpr, lazy: bool, depth: u32, owner: usize) -> FlatExpr {
@@ -201,7 +295,7 @@ impl Freezer<'_> {
                 if lazy && (restricted(a) || restricted(b)) {
                     return self.expr(cond, lazy, owner);
                 }
-                self.mode(*op, a, b, owner)
+                self.mode(*op, a, b, owner, "if condition")
             }
             FlatExpr::Compare(op @ (BinOp::Eq | BinOp::Ne), a, b) if boolean(a) => {
                 let a = self.cond(a, lazy, depth, owner);
@@ -243,13 +337,20 @@ impl Freezer<'_> {
     }
 
     /// The held slot of the mode of `a op b`: a new one, unless the same comparison has one.
-    fn mode(&mut self, op: BinOp, a: &FlatExpr, b: &FlatExpr, owner: usize) -> FlatExpr {
+    fn mode(
+        &mut self,
+        op: BinOp,
+        a: &FlatExpr,
+        b: &FlatExpr,
+        owner: usize,
+        what: &'static str,
+    ) -> FlatExpr {
         let key = format!("{op:?}|{a:?}|{b:?}");
         let index = match self.keys.get(&key) {
             Some(index) => *index,
             None => {
                 let index = self.found.len();
-                self.found.push((op, a.clone(), b.clone(), owner));
+                self.found.push((op, a.clone(), b.clone(), owner, what));
                 self.keys.insert(key, index);
                 index
             }
@@ -261,9 +362,54 @@ impl Freezer<'_> {
     }
 }
 
-/// Whether an expression holds an `if`.
-fn contains_if(expr: &FlatExpr) -> bool {
-    any(expr, &|e| matches!(e, FlatExpr::If(..)))
+/// Whether an expression holds an `if` or a `sign`.
+fn contains_switch(expr: &FlatExpr) -> bool {
+    any(expr, &|e| {
+        matches!(e, FlatExpr::If(..) | FlatExpr::Call(Builtin::Sign, _))
+    })
+}
+
+/// The shape of a number-valued expression, where it is plain from the expression (else
+/// None: a `sign` of it stays live).
+fn shape(expr: &FlatExpr) -> Option<Shape> {
+    let known =
+        |shape: Shape| matches!(shape, Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..));
+    let shape = match expr {
+        FlatExpr::Const(_, shape) | FlatExpr::Concat(_, shape) => *shape,
+        FlatExpr::Slots(range) => range.shape,
+        FlatExpr::Time | FlatExpr::Element(..) => Shape::Scalar,
+        FlatExpr::Row(_, _, columns) => Shape::Vector(*columns),
+        FlatExpr::Unary(UnaryOp::Neg, a) | FlatExpr::Binary(BinOp::Div, a, _) => shape(a)?,
+        FlatExpr::Binary(BinOp::Add | BinOp::Sub, a, b) | FlatExpr::If(_, a, b) => {
+            shape(a).or_else(|| shape(b))?
+        }
+        FlatExpr::Binary(BinOp::Mul, a, b) => match (shape(a)?, shape(b)?) {
+            (Shape::Scalar, other) | (other, Shape::Scalar) => other,
+            _ => return None,
+        },
+        FlatExpr::Binary(BinOp::Pow, a, _) => match shape(a)? {
+            Shape::Scalar => Shape::Scalar,
+            _ => return None,
+        },
+        FlatExpr::Call(
+            Builtin::Abs | Builtin::Sign | Builtin::Floor | Builtin::Ceil | Builtin::Round,
+            args,
+        ) => shape(args.first()?)?,
+        FlatExpr::Call(
+            Builtin::Min
+            | Builtin::Max
+            | Builtin::Clamp
+            | Builtin::Hypot
+            | Builtin::Rem
+            | Builtin::Modulo
+            | Builtin::Atan2
+            | Builtin::Norm
+            | Builtin::Dot,
+            _,
+        ) => Shape::Scalar,
+        _ => return None,
+    };
+    known(shape).then_some(shape)
 }
 
 /// Whether an expression reads anything that changes in a run (slots, time).
@@ -279,7 +425,12 @@ fn live(expr: &FlatExpr) -> bool {
 /// Whether an expression holds an operation with a restricted domain, which faults
 /// outside it (see the module docs).
 fn restricted(expr: &FlatExpr) -> bool {
-    any(expr, &|e| match e {
+    any(expr, &restricted_here)
+}
+
+/// Whether the node itself (not its operands) is an operation with a restricted domain.
+fn restricted_here(expr: &FlatExpr) -> bool {
+    match expr {
         FlatExpr::Call(builtin, _) => matches!(
             builtin,
             Builtin::Sqrt | Builtin::Log | Builtin::Log10 | Builtin::Asin | Builtin::Acos
@@ -289,7 +440,7 @@ fn restricted(expr: &FlatExpr) -> bool {
             FlatExpr::Const(values, _) if values.iter().all(|v| v.fract() == 0.0)
         ),
         _ => false,
-    })
+    }
 }
 
 /// Whether an expression is a boolean.

@@ -1,6 +1,6 @@
-//! Modes (`elab::modes`): the `if` conditions of the derivative cone are frozen during a
-//! step and switch at the instants located on the dense output, for every integrator,
-//! against closed forms (`tests/models/modes.blk`). Every run is made with the compiled
+//! Modes (`elab::modes`): the `if` conditions and the `sign`s of the derivative cone are
+//! frozen during a step and switch at the instants located on the dense output, for every
+//! integrator, against closed forms (`tests/models/modes.blk`, `modes_sign.blk`). Every run is made with the compiled
 //! evaluator and the tree-walking oracle, which must agree bit for bit.
 
 use std::path::Path;
@@ -33,9 +33,17 @@ fn rows(evaluator: &mut dyn Evaluator, plan: &blk::elab::RunPlan) -> (RunReport,
 
 /// Run sim `name` of `tests/models/modes.blk` with both evaluators.
 fn run_sim(name: &str) -> Run {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models/modes.blk");
+    run_in("modes.blk", name)
+}
+
+/// Run sim `name` of `tests/models/FILE` with both evaluators, which must agree bit for
+/// bit, to its stop time.
+fn run_in(file: &str, name: &str) -> Run {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/models")
+        .join(file);
     let analysis = front::analyze(&DiskLoader, &[RootSource::Path(path)]);
-    assert!(!analysis.has_errors(), "modes.blk has errors");
+    assert!(!analysis.has_errors(), "{file} has errors");
     let index = analysis
         .program
         .studies
@@ -213,4 +221,140 @@ fn a_mode_that_reads_another_switches_at_the_same_instant() {
     let run = run_sim("chain");
     assert_eq!(run.modes, 2);
     close("chain", run.last()[1], 0.65, 1e-12);
+}
+
+#[test]
+fn a_sign_of_the_clock_switches_at_its_zero() {
+    // y' = sign(0.55 - t): y = t, then 1.1 - t; y(1) = 0.1, and the switching instant is
+    // (y(1) + 1) / 2. RK4 with sign evaluated at every stage gave y(1) = 0.083333, w(1) =
+    // [0.083333, 0.5]; with modes, 6 steps more (cuts). z reads `0.55 - x > 0` in an `if`: the same mode as the
+    // sign's positive side. w = ∫ sign([0.55 - t, t - 0.25]): [0.1, 0.5].
+    for sim in ["sign_clock", "sign_clock_dopri"] {
+        let run = run_in("modes_sign.blk", sim);
+        assert_eq!(
+            run.modes, 6,
+            "{sim}: 0.55 - x > 0 (shared), < 0, and two per element of w"
+        );
+        let last = run.last();
+        close(sim, last[0], 1.0, 0.0);
+        // Each switch is located to 1e-12 s and the rate jumps by 2 there: 2e-12.
+        close(sim, last[1], 0.1, 2e-12);
+        close(
+            &format!("{sim} instant"),
+            (last[1] + 1.0) / 2.0,
+            0.55,
+            1e-12,
+        );
+        close(sim, last[2], 0.55, 1e-12);
+        close(sim, last[3], 0.1, 2e-12);
+        close(sim, last[4], 0.5, 2e-12);
+        // At 0.75 s: y = 0.55 - 0.2, w = [0.35, 0.25].
+        close(sim, run.rows[3][1], 0.35, 2e-12);
+        close(sim, run.rows[3][3], 0.35, 2e-12);
+        close(sim, run.rows[3][4], 0.25, 2e-12);
+    }
+}
+
+/// The relay oscillator x'' = -sign(x) from x = 1, v = 0: position and speed at `t`.
+fn relay(t: f64) -> (f64, f64) {
+    let r = std::f64::consts::SQRT_2;
+    let tau = t % (4.0 * r);
+    if tau < r {
+        (1.0 - tau * tau / 2.0, -tau)
+    } else if tau < 3.0 * r {
+        let s = tau - 2.0 * r;
+        (-1.0 + s * s / 2.0, s)
+    } else {
+        let s = tau - 4.0 * r;
+        (1.0 - s * s / 2.0, -s)
+    }
+}
+
+#[test]
+fn a_relay_oscillator_keeps_its_parabolas_and_its_amplitude() {
+    // x'' = -sign(x): parabolic arcs, switching at √2, 3√2 and 5√2 s within 8 s. RK4 and
+    // dopri5 are exact on each arc, so the only errors come from the located instants (the
+    // rate jumps by 2 m/s² there: v is off by twice the instant's error). Sign at every
+    // stage, RK4 ended at x(8) = -0.86, v(8) = -0.70 (exact: -0.88225, -0.48528).
+    for sim in ["relay", "relay_dopri"] {
+        let run = run_in("modes_sign.blk", sim);
+        assert_eq!(run.modes, 2, "{sim}: x > 0 and x < 0");
+        assert_eq!(run.rows.len(), 17, "{sim}: every 0.5 s");
+        for row in &run.rows {
+            let (x, v) = relay(row[0]);
+            close(&format!("{sim} x({})", row[0]), row[1], x, 1e-11);
+            close(&format!("{sim} v({})", row[0]), row[2], v, 1e-11);
+        }
+    }
+}
+
+#[test]
+fn coulomb_friction_stops_the_block_at_the_analytic_instant_and_holds_it() {
+    // v' = -mu g sign(v) from 1 m/s: v = 1 - mu g t until t* = 1 / (mu g), then 0, a sliding
+    // mode of sign(v) (both sides of v = 0 point back at it). Before t*, RK4 is exact on the
+    // line and the parabola of s; after it the chattering guard keeps the 0.1 s steps and
+    // v within a step's change (mu g · 0.1 s) of 0 (here it chatters until 0.7 s, then
+    // holds v = 0 exactly). Sign at every stage, RK4 ended at v(2) = 0.117, s(2) = 0.284
+    // (exact: 0, 0.16995); with modes at v(2) = 0, s(2) = 0.19589.
+    coulomb("coulomb", 30);
+}
+
+#[test]
+#[ignore = "the runner's chattering guard counts a switch as at the step's start only within 1e-9 of the step, and locates to 1e-12 s: with dopri5's steps of 3e-4 s at v = 0 it cuts every step 5e-13 s after its start (the same with an if)"]
+fn coulomb_friction_with_dopri5_holds_the_block_in_bounded_steps() {
+    coulomb("coulomb_dopri", 1000);
+}
+
+/// The Coulomb friction sim `sim`: exact before the stop, held near v = 0 after it, in at
+/// most `max_steps` steps.
+fn coulomb(sim: &str, max_steps: u64) {
+    let (mu, g) = (0.3, 9.80665);
+    let t_star = 1.0 / (mu * g);
+    let run = run_in("modes_sign.blk", sim);
+    assert_eq!(run.modes, 2, "{sim}: v > 0 and v < 0");
+    assert!(
+        run.report.steps <= max_steps,
+        "{sim} took {} steps for 2 s",
+        run.report.steps
+    );
+    for row in &run.rows {
+        let (t, v, s) = (row[0], row[1], row[2]);
+        if t < t_star {
+            close(&format!("{sim} v({t})"), v, 1.0 - mu * g * t, 1e-12);
+            close(&format!("{sim} s({t})"), s, t - mu * g * t * t / 2.0, 1e-12);
+        } else {
+            assert!(v.abs() <= mu * g * 0.1 + 1e-12, "{sim}: v({t}) = {v}");
+        }
+    }
+}
+
+#[test]
+fn a_bang_bang_loop_reaches_its_set_point_and_stays() {
+    // x' = -sign(x - 0.35) from 1: x = 1 - t until 0.65 s, then it slides on 0.35, within
+    // a step (0.1) of it.
+    let run = run_in("modes_sign.blk", "bang_bang");
+    assert_eq!(run.modes, 2);
+    assert!(run.report.steps <= 50, "{} steps", run.report.steps);
+    for row in &run.rows {
+        let (t, x) = (row[0], row[1]);
+        if t <= 0.65 {
+            close(&format!("x({t})"), x, 1.0 - t, 1e-12);
+        } else {
+            assert!((x - 0.35).abs() <= 0.1 + 1e-12, "x({t}) = {x}");
+        }
+    }
+}
+
+#[test]
+fn signs_that_may_guard_a_domain_or_are_only_logged_stay_live() {
+    let run = run_in("modes_sign.blk", "sign_rules");
+    assert_eq!(run.modes, 0);
+    let last = run.last();
+    // p' = sqrt(|0.55 - t|), ran to the end (frozen, the sign would have faulted at the
+    // first stage past 0.55 s); to RK4's accuracy on a root's corner.
+    let p = 2.0 / 3.0 * (0.55f64.powf(1.5) + 0.45f64.powf(1.5));
+    close("sign_rules p", last[1], p, 1e-2);
+    close("sign_rules q", last[2], 2.0 / 3.0 * 0.55f64.powf(1.5), 1e-2);
+    close("sign_rules r", last[3], 1.0, 1e-12);
+    close("sign_rules logged", last[4], 1.0, 0.0);
 }
