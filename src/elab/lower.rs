@@ -543,10 +543,7 @@ impl Lowering<'_> {
                     block.name.span,
                     "no primitive behind it",
                 )
-                .with_help(format!(
-                    "the primitives: {}",
-                    super::native::PRIMITIVES.join(", ")
-                )),
+                .with_help(super::native_fn::help()),
             );
         }
         // Params: arguments, else defaults, in declaration order (repeated so that a default

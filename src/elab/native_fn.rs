@@ -12,14 +12,37 @@ use crate::check::types::Shape;
 use crate::resolve::Builtin;
 use crate::syntax::ast::BinOp;
 
+/// How the outputs of one native function are computed from its params and inputs.
+type Lowering = fn(
+    &dyn Fn(&str) -> Option<Vec<f64>>,
+    &dyn Fn(&str) -> Option<FlatExpr>,
+) -> Result<Vec<(&'static str, FlatExpr)>, String>;
+
+/// The native functions by block name: what [`known`], [`lower`] and [`help`] read.
+const FUNCTIONS: &[(&str, Lowering)] = &[
+    ("GrvSphericalHarmonics", gravity_harmonics),
+    ("FcsOneDTableLookupWithInterpolation", |param, input| {
+        table_lookup(param, input, true)
+    }),
+    ("FcsOneDTableLookupWithoutInterpolation", |param, input| {
+        table_lookup(param, input, false)
+    }),
+    ("FcsSingleAxisTransformation", single_axis),
+];
+
 /// Whether a native block of this name has a primitive.
 pub(super) fn known(name: &str) -> bool {
-    matches!(
-        name,
-        "GrvSphericalHarmonics"
-            | "FcsOneDTableLookupWithInterpolation"
-            | "FcsOneDTableLookupWithoutInterpolation"
-            | "FcsSingleAxisTransformation"
+    FUNCTIONS.iter().any(|(function, _)| *function == name)
+}
+
+/// The help of E008 for a native block with no implementation: what a `native block` can
+/// name, the primitives with states or held values (`super::native`) and the functions.
+pub(super) fn help() -> String {
+    let functions: Vec<&str> = FUNCTIONS.iter().map(|(name, _)| *name).collect();
+    format!(
+        "the primitives: {}; the native functions: {}",
+        super::native::PRIMITIVES.join(", "),
+        functions.join(", ")
     )
 }
 
@@ -29,12 +52,9 @@ pub(super) fn lower(
     param: &dyn Fn(&str) -> Option<Vec<f64>>,
     input: &dyn Fn(&str) -> Option<FlatExpr>,
 ) -> Result<Vec<(&'static str, FlatExpr)>, String> {
-    match name {
-        "GrvSphericalHarmonics" => gravity_harmonics(param, input),
-        "FcsOneDTableLookupWithInterpolation" => table_lookup(param, input, true),
-        "FcsOneDTableLookupWithoutInterpolation" => table_lookup(param, input, false),
-        "FcsSingleAxisTransformation" => single_axis(param, input),
-        _ => Err(format!("no primitive implements `{name}`")),
+    match FUNCTIONS.iter().find(|(function, _)| *function == name) {
+        Some((_, lowering)) => lowering(param, input),
+        None => Err(format!("no primitive implements `{name}`")),
     }
 }
 
