@@ -255,6 +255,17 @@ fn a_sign_of_the_clock_switches_at_its_zero() {
     }
 }
 
+#[test]
+fn a_matrix_of_signs_switches_element_by_element() {
+    // Four elements, four switching instants (0.55, 0.25, 0.25, 0.55 s), two modes each;
+    // the rate jumps by 2 at each: 2e-12.
+    let run = run_in("modes_sign.blk", "sign_matrix");
+    assert_eq!(run.modes, 8);
+    for (got, expected) in run.last()[1..].iter().zip([0.1, 0.5, -0.5, -0.1]) {
+        close("sign_matrix", *got, expected, 2e-12);
+    }
+}
+
 /// The relay oscillator x'' = -sign(x) from x = 1, v = 0: position and speed at `t`.
 fn relay(t: f64) -> (f64, f64) {
     let r = std::f64::consts::SQRT_2;
