@@ -47,6 +47,9 @@ pub const PROGRESS_EVERY: u64 = 1024;
 /// where that would repeat, the step is not cut (see the module docs).
 pub const NEGLIGIBLE: f64 = 1e-9;
 
+/// How closely switching and stopping instants are located, in seconds.
+const LOCATE_TOLERANCE: f64 = 1e-12;
+
 /// Steps in a row cut within [`NEGLIGIBLE`] of their start before the next is not cut.
 pub const MAX_TINY_CUTS: u32 = 4;
 
@@ -267,14 +270,18 @@ pub fn run_with(
                         .switch_function(index, evaluator.slots())
                         .unwrap_or(after))
                 };
-                let at = locate_crossing(&mut g, t_before, before, t, after, 1e-12)
+                let at = locate_crossing(&mut g, t_before, before, t, after, LOCATE_TOLERANCE)
                     .map_err(|fault| fault.message)?;
                 first = first.min(at);
                 instants.push((index, at));
             }
             // Chattering: the same update switching again at once, or too many steps in a
             // row cut at their start; then the updates switch at the step's end.
-            let tiny = first - t_before <= NEGLIGIBLE * (t - t_before);
+            // (Within twice the location's tolerance a switch is at the start whatever the
+            // step size: with steps below 1e-3 s the relative bound alone never held, and
+            // dopri5 on Coulomb friction cut every step 5e-13 s after its start.)
+            let at_start = (NEGLIGIBLE * (t - t_before)).max(2.0 * LOCATE_TOLERANCE);
+            let tiny = first - t_before <= at_start;
             let again = instants
                 .iter()
                 .any(|&(index, at)| at == first && held.located_at(index) == t_before);
@@ -320,7 +327,7 @@ pub fn run_with(
                             .map_err(|fault| Fault::new(fault.message))?;
                         Ok(evaluator.slots()[slot])
                     };
-                    locate_crossing(&mut g, t_before, before, t, after, 1e-12)
+                    locate_crossing(&mut g, t_before, before, t, after, LOCATE_TOLERANCE)
                         .map_err(|fault| fault.message)?
                 };
                 integrator.interpolate(event, &mut x);

@@ -311,9 +311,11 @@ fn coulomb_friction_stops_the_block_at_the_analytic_instant_and_holds_it() {
 }
 
 #[test]
-#[ignore = "the runner's chattering guard counts a switch as at the step's start only within 1e-9 of the step, and locates to 1e-12 s: with dopri5's steps of 3e-4 s at v = 0 it cuts every step 5e-13 s after its start (the same with an if)"]
 fn coulomb_friction_with_dopri5_holds_the_block_in_bounded_steps() {
-    coulomb("coulomb_dopri", 1000);
+    // It takes 1 250 steps (the sliding phase flips the rate at every step, and dopri5
+    // shrinks its steps on it). Before the guard counted switches within twice the location
+    // tolerance as at the step's start, every step was cut 5e-13 s in and it never ended.
+    coulomb("coulomb_dopri", 2000);
 }
 
 /// The Coulomb friction sim `sim`: exact before the stop, held near v = 0 after it, in at

@@ -135,7 +135,11 @@ fn a_step_cut_at_a_switch_is_logged_when_every_step_is() {
         .iter()
         .find(|row| (row[0] - 1.0).abs() < 1e-10)
         .unwrap_or_else(|| panic!("no row at the switch: {times:?}"));
-    assert!((switch[1] - 1.0).abs() < 1e-10, "x at the switch: {}", switch[1]);
+    assert!(
+        (switch[1] - 1.0).abs() < 1e-10,
+        "x at the switch: {}",
+        switch[1]
+    );
     let last = rows.last().expect("rows");
     assert_eq!(last[0], 2.0);
     assert!((last[1] - 1.0).abs() < 1e-10, "x at the end: {}", last[1]);
