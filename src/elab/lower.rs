@@ -1052,8 +1052,8 @@ impl<'p> Lowering<'p> {
         }
     }
 
-    /// A native instance's param by name, as numbers (a folded constant, or literal rows).
-    fn native_param(&self, node: usize, name: &str) -> Option<Vec<f64>> {
+    /// A native instance's param by name, as its folded expression.
+    fn native_param_expr(&self, node: usize, name: &str) -> Option<&FlatExpr> {
         let node = &self.nodes[node];
         let index = self
             .program
@@ -1061,7 +1061,12 @@ impl<'p> Lowering<'p> {
             .locals
             .iter()
             .position(|local| local.kind == LocalKind::Param && local.name.name == name)?;
-        constant_values(node.params.get(index)?.as_ref()?)
+        node.params.get(index)?.as_ref()
+    }
+
+    /// A native instance's param by name, as numbers (a folded constant, or literal rows).
+    fn native_param(&self, node: usize, name: &str) -> Option<Vec<f64>> {
+        constant_values(self.native_param_expr(node, name)?)
     }
 
     /// A native instance's param by name, as numbers; a param without a value that folds
@@ -1133,14 +1138,7 @@ impl<'p> Lowering<'p> {
 
     /// The shape of a native param's value as written (a vector, a matrix literal).
     fn native_shape(&self, node: usize, name: &str) -> Option<Shape> {
-        let node = &self.nodes[node];
-        let index = self
-            .program
-            .block(node.block)
-            .locals
-            .iter()
-            .position(|local| local.kind == LocalKind::Param && local.name.name == name)?;
-        constant_shape(node.params.get(index)?.as_ref()?)
+        constant_shape(self.native_param_expr(node, name)?)
     }
 
     /// The shape of a port that its primitive sizes from a param (`check::sized_ports`):

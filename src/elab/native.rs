@@ -151,12 +151,7 @@ impl LinearFilter {
                 c.len()
             ));
         }
-        if x0.len() > 1 && x0.len() != n {
-            return Err(format!(
-                "needs an initial state x0 of n = {n} elements, or one for all: found {}",
-                x0.len()
-            ));
-        }
+        let initial = initial_state(x0, n)?;
         if a.iter()
             .chain(b)
             .chain(c)
@@ -171,7 +166,7 @@ impl LinearFilter {
             b: b.to_vec(),
             c: c.to_vec(),
             d: vec![d],
-            x0: initial_state(x0, n),
+            x0: initial,
             inputs: 1,
             outputs: 1,
         })
@@ -201,12 +196,7 @@ impl LinearFilter {
                 d.extents()
             ));
         }
-        if x0.len() > 1 && x0.len() != n {
-            return Err(format!(
-                "needs an initial state x0 of n = {n} elements, or one for all: found {}",
-                x0.len()
-            ));
-        }
+        let initial = initial_state(x0, n)?;
         if a.values
             .iter()
             .chain(b.values)
@@ -226,7 +216,7 @@ impl LinearFilter {
             } else {
                 d.values.to_vec()
             },
-            x0: initial_state(x0, n),
+            x0: initial,
             inputs: m,
             outputs: p,
         })
@@ -339,11 +329,16 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
 
 /// The initial state of n states: the values given, one value for every state (as in
 /// Simulink's State-Space block), or zero when none is given.
-fn initial_state(x0: &[f64], n: usize) -> Vec<f64> {
+/// The n initial states from x0 as written: n numbers, one for all, or none (zero).
+fn initial_state(x0: &[f64], n: usize) -> Result<Vec<f64>, String> {
     match x0 {
-        [] => vec![0.0; n],
-        [all] => vec![*all; n],
-        _ => x0.to_vec(),
+        [] => Ok(vec![0.0; n]),
+        [all] => Ok(vec![*all; n]),
+        _ if x0.len() == n => Ok(x0.to_vec()),
+        _ => Err(format!(
+            "needs an initial state x0 of n = {n} elements, or one for all: found {}",
+            x0.len()
+        )),
     }
 }
 
