@@ -15,7 +15,7 @@ use super::lower::{Overrides, param_key, param_units};
 use crate::base::{Code, Diagnostic};
 use crate::check::Checked;
 use crate::check::consteval::{self, ConstEnv, Value};
-use crate::resolve::hir::{ExprKind, LogEntry, Program, StudyId, StudyStmt};
+use crate::resolve::hir::{Expr, ExprKind, LogEntry, Program, StudyId, StudyStmt};
 use crate::syntax::ast::StudyKind;
 
 /// How one param is perturbed, values in SI, one per slot of the param.
@@ -247,11 +247,7 @@ pub fn dispersion(
         };
         let values: Vec<Vec<f64>> = args
             .iter()
-            .filter_map(|(_, value)| match consteval::eval(value, env)? {
-                Value::Scalar(x) => Some(vec![x]),
-                Value::Vector(values) => Some(values),
-                Value::Bool(_) => None,
-            })
+            .filter_map(|(_, value)| constant_numbers(value, env))
             .collect();
         let distribution = match (name.name.as_str(), values.as_slice()) {
             ("normal", [mean, sd]) if mean.len() == sd.len() => Distribution::Normal {
@@ -263,7 +259,7 @@ pub fn dispersion(
                 high: high.clone(),
             },
             ("list", [values]) => {
-                let width = path
+                let declared = path
                     .signal
                     .and_then(|(block, local)| {
                         checked
@@ -273,8 +269,16 @@ pub fn dispersion(
                             .get(local.index())?
                             .as_ref()
                     })
-                    .map_or(1, |ty| ty.shape.slot_count())
-                    .max(1);
+                    .map_or(1, |ty| ty.shape.slot_count());
+                // An unsized param (`vec<1>`, `mat<1>`: no declared count) takes what each
+                // run is given: the values shared evenly among the runs.
+                let width = match declared {
+                    0 if runs > 0 && (values.len() as u64).is_multiple_of(runs) => {
+                        (values.len() as u64 / runs) as usize
+                    }
+                    declared => declared,
+                }
+                .max(1);
                 if ((values.len() / width) as u64) < runs {
                     diagnostics.push(
                         Diagnostic::new(
@@ -295,7 +299,25 @@ pub fn dispersion(
                     width,
                 }
             }
-            _ => continue,
+            _ => {
+                // Not silently dropped: a `--set` or `vary` that does nothing is worse
+                // than one that is refused.
+                diagnostics.push(
+                    Diagnostic::new(
+                        Code::InvalidArgument,
+                        format!(
+                            "the arguments of `{}` for `{}` are not numbers of matching sizes",
+                            name.name, path.text
+                        ),
+                        dist.span,
+                        "not usable values",
+                    )
+                    .with_help(
+                        "give constant numbers: normal(mean, sd), uniform(low, high), list(values)",
+                    ),
+                );
+                continue;
+            }
         };
         perturbations.push(Perturbation {
             name: path.text.clone(),
@@ -315,4 +337,30 @@ pub fn dispersion(
         perturbations,
         records,
     })
+}
+
+/// A distribution argument's numbers: a constant scalar or vector, or a matrix literal of
+/// constants, row after row (the constant evaluator keeps matrices to the checker).
+fn constant_numbers(value: &Expr, env: ConstEnv) -> Option<Vec<f64>> {
+    if let ExprKind::Matrix(rows) = &value.kind {
+        let columns = rows.first().map_or(0, Vec::len);
+        let mut numbers = Vec::with_capacity(rows.len() * columns);
+        for row in rows {
+            if row.len() != columns {
+                return None;
+            }
+            for element in row {
+                match consteval::eval(element, env)? {
+                    Value::Scalar(x) => numbers.push(x),
+                    _ => return None,
+                }
+            }
+        }
+        return Some(numbers);
+    }
+    match consteval::eval(value, env)? {
+        Value::Scalar(x) => Some(vec![x]),
+        Value::Vector(values) => Some(values),
+        Value::Bool(_) => None,
+    }
 }

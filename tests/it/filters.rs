@@ -210,3 +210,45 @@ fn set_overrides_reach_coefficient_params() {
     assert!((last[1] - want).abs() <= 1e-10, "{} vs {want}", last[1]);
     let _ = std::fs::remove_file(&out);
 }
+
+/// `--set` of a matrix param of the MIMO state space (`b`, unsized `mat<1>`), and of its
+/// `x0` with n values: the override takes effect (x1' = -x1 + 2·3 from x1(0) = 0 gives
+/// 6 (1 - exp(-t))), and a ragged matrix is refused before the run. Before, a matrix
+/// `--set` ran with exit 0 and no effect, and x0 = [0, 0] was refused as one element.
+#[test]
+fn set_overrides_reach_matrix_params_of_the_mimo_state_space() {
+    let out = std::env::temp_dir().join(format!("blk-mimo-set-{}.csv", std::process::id()));
+    let path = out.to_str().unwrap_or_default().to_string();
+    let (code, _, stderr) = blk(&[
+        "run",
+        "tests/models/mimo.blk",
+        "--set",
+        "model.lagged.b=[2, 0; 0, 2]",
+        "--set",
+        "model.lagged.x0=[0, 0]",
+        "-o",
+        &path,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let text = std::fs::read_to_string(&out).expect("written");
+    let last: Vec<f64> = text
+        .lines()
+        .last()
+        .expect("rows")
+        .split(',')
+        .map(|c| c.parse().expect("number"))
+        .collect();
+    let want = 6.0 * (1.0 - (-last[0]).exp());
+    assert!((last[1] - want).abs() <= 1e-10, "{} vs {want}", last[1]);
+    let _ = std::fs::remove_file(&out);
+    let (code, _, stderr) = blk(&[
+        "run",
+        "tests/models/mimo.blk",
+        "--set",
+        "model.lagged.b=[2, 0; 0]",
+        "-o",
+        &path,
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("not numbers of matching sizes"), "{stderr}");
+}
