@@ -39,23 +39,27 @@ pub enum Primitive {
     CrossingValue,
 }
 
-/// Names of the primitives, for messages.
-pub const PRIMITIVES: &[&str] = &[
-    "ZeroOrderHold",
-    "UniformNoise",
-    "GaussianNoise",
-    "TransferFunction",
-    "ProperTransferFunction",
-    "StateSpace",
-    "StateSpaceMimo",
-    "FcsPolynomialFilter",
-    "FcsStateSpaceFilter",
-    "FcsStateSpaceFilterMimo",
-    "FcsTrigger",
-    "FcsPositiveTrigger",
-    "FcsHold",
-    "FcsCrossingCounter",
-    "FcsCrossingValue",
+/// Every primitive a `native block` can name: its block name, the primitive, its params and
+/// its inputs in declaration order (the output is `y`). The one list [`primitive`] matches
+/// against and the E008 help names.
+// One primitive per line: it reads as the table it is.
+#[rustfmt::skip]
+pub const PRIMITIVES: &[(&str, Primitive, &[&str], &[&str])] = &[
+    ("ZeroOrderHold", Primitive::ZeroOrderHold, &["period"], &["u"]),
+    ("UniformNoise", Primitive::UniformNoise, &["low", "high", "period"], &[]),
+    ("GaussianNoise", Primitive::GaussianNoise, &["mean", "sd", "period"], &[]),
+    ("TransferFunction", Primitive::TransferFunction, &["num", "den"], &["u"]),
+    ("ProperTransferFunction", Primitive::ProperTransferFunction, &["num", "den"], &["u"]),
+    ("StateSpace", Primitive::StateSpace, &["a", "b", "c", "d", "x0"], &["u"]),
+    ("StateSpaceMimo", Primitive::StateSpaceMimo, &["a", "b", "c", "d", "x0"], &["u"]),
+    ("FcsPolynomialFilter", Primitive::PolynomialFilter, &["num", "den"], &["u"]),
+    ("FcsStateSpaceFilter", Primitive::StateSpace, &["a", "b", "c", "d", "x0"], &["u"]),
+    ("FcsStateSpaceFilterMimo", Primitive::StateSpaceMimo, &["a", "b", "c", "d", "x0"], &["u"]),
+    ("FcsTrigger", Primitive::Trigger, &["level"], &["u"]),
+    ("FcsPositiveTrigger", Primitive::PositiveTrigger, &["level"], &["u"]),
+    ("FcsHold", Primitive::Hold, &["level"], &["u1", "u2"]),
+    ("FcsCrossingCounter", Primitive::CrossingCounter, &["level", "direction"], &["u"]),
+    ("FcsCrossingValue", Primitive::CrossingValue, &["level", "direction"], &["u"]),
 ];
 
 /// A linear filter x' = A x + B u, y = C x + D u, x(0) = x0, with n states, m inputs and
@@ -281,28 +285,11 @@ impl Canonical {
 /// The primitive a native block declares, or why it has none: its name is unknown, or its
 /// params and ports are not the primitive's.
 pub fn primitive(block: &Block) -> Result<Primitive, String> {
-    let (primitive, params, inputs): (Primitive, &[&str], &[&str]) = match block.name.name.as_str()
-    {
-        "ZeroOrderHold" => (Primitive::ZeroOrderHold, &["period"], &["u"]),
-        "UniformNoise" => (Primitive::UniformNoise, &["low", "high", "period"], &[]),
-        "GaussianNoise" => (Primitive::GaussianNoise, &["mean", "sd", "period"], &[]),
-        "TransferFunction" => (Primitive::TransferFunction, &["num", "den"], &["u"]),
-        "ProperTransferFunction" => (Primitive::ProperTransferFunction, &["num", "den"], &["u"]),
-        "StateSpace" | "FcsStateSpaceFilter" => {
-            (Primitive::StateSpace, &["a", "b", "c", "d", "x0"], &["u"])
-        }
-        "StateSpaceMimo" | "FcsStateSpaceFilterMimo" => (
-            Primitive::StateSpaceMimo,
-            &["a", "b", "c", "d", "x0"],
-            &["u"],
-        ),
-        "FcsPolynomialFilter" => (Primitive::PolynomialFilter, &["num", "den"], &["u"]),
-        "FcsTrigger" => (Primitive::Trigger, &["level"], &["u"]),
-        "FcsPositiveTrigger" => (Primitive::PositiveTrigger, &["level"], &["u"]),
-        "FcsHold" => (Primitive::Hold, &["level"], &["u1", "u2"]),
-        "FcsCrossingCounter" => (Primitive::CrossingCounter, &["level", "direction"], &["u"]),
-        "FcsCrossingValue" => (Primitive::CrossingValue, &["level", "direction"], &["u"]),
-        _ => return Err("has no implementation".to_string()),
+    let Some(&(_, primitive, params, inputs)) = PRIMITIVES
+        .iter()
+        .find(|(name, ..)| *name == block.name.name)
+    else {
+        return Err("has no implementation".to_string());
     };
     let names = |kind: LocalKind| -> Vec<&str> {
         block

@@ -38,10 +38,14 @@ pub(super) fn known(name: &str) -> bool {
 /// The help of E008 for a native block with no implementation: what a `native block` can
 /// name, the primitives with states or held values (`super::native`) and the functions.
 pub(super) fn help() -> String {
+    let primitives: Vec<&str> = super::native::PRIMITIVES
+        .iter()
+        .map(|(name, ..)| *name)
+        .collect();
     let functions: Vec<&str> = FUNCTIONS.iter().map(|(name, _)| *name).collect();
     format!(
         "the primitives: {}; the native functions: {}",
-        super::native::PRIMITIVES.join(", "),
+        primitives.join(", "),
         functions.join(", ")
     )
 }
