@@ -266,11 +266,24 @@ pub enum DiscreteKind {
 
 /// The slots an expression reads.
 pub fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
+    find(expr, |node| {
+        if let FlatExpr::Slots(range) = node {
+            out.push(*range);
+        }
+        false
+    });
+}
+
+/// Visit the nodes of `expr` (each before its operands) until `stop` holds for one;
+/// whether it did.
+pub fn find(expr: &FlatExpr, mut stop: impl FnMut(&FlatExpr) -> bool) -> bool {
     let mut stack = vec![expr];
     while let Some(expr) = stack.pop() {
+        if stop(expr) {
+            return true;
+        }
         match expr {
-            FlatExpr::Slots(range) => out.push(*range),
-            FlatExpr::Const(..) | FlatExpr::Time => {}
+            FlatExpr::Slots(_) | FlatExpr::Const(..) | FlatExpr::Time => {}
             FlatExpr::Unary(_, inner)
             | FlatExpr::Element(inner, _)
             | FlatExpr::Row(inner, _, _) => stack.push(inner),
@@ -288,6 +301,7 @@ pub fn reads(expr: &FlatExpr, out: &mut Vec<SlotRange>) {
             }
         }
     }
+    false
 }
 
 /// Which of `equations` the derivative slots (`n..2n` for `n` states) depend on,

@@ -458,29 +458,5 @@ fn boolean(expr: &FlatExpr) -> bool {
 
 /// Whether `test` holds for some node of `expr`.
 fn any(expr: &FlatExpr, test: &dyn Fn(&FlatExpr) -> bool) -> bool {
-    let mut stack = vec![expr];
-    while let Some(expr) = stack.pop() {
-        if test(expr) {
-            return true;
-        }
-        match expr {
-            FlatExpr::Const(..) | FlatExpr::Slots(_) | FlatExpr::Time => {}
-            FlatExpr::Unary(_, a) | FlatExpr::Element(a, _) | FlatExpr::Row(a, _, _) => {
-                stack.push(a)
-            }
-            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
-                stack.push(a);
-                stack.push(b);
-            }
-            FlatExpr::If(c, a, b) => {
-                stack.push(c);
-                stack.push(a);
-                stack.push(b);
-            }
-            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
-                stack.extend(args)
-            }
-        }
-    }
-    false
+    super::flat::find(expr, test)
 }

@@ -187,28 +187,34 @@ fn unfoldable_native_params_are_reported() {
 /// param one element only).
 #[test]
 fn set_overrides_reach_coefficient_params() {
-    let out = std::env::temp_dir().join(format!("blk-filters-set-{}.csv", std::process::id()));
+    let last = last_row_with_sets("tests/models/filters.blk", &["model.f1.num=[2]"]);
+    let want = 2.0 * (1.0 - (-last[0] / 0.5).exp());
+    assert!((last[1] - want).abs() <= 1e-10, "{} vs {want}", last[1]);
+}
+
+/// `blk run model --set s …` (which must succeed): the last row of the CSV it writes.
+fn last_row_with_sets(model: &str, sets: &[&str]) -> Vec<f64> {
+    let out = std::env::temp_dir().join(format!(
+        "blk-filters-set-{}-{}.csv",
+        std::process::id(),
+        sets.len()
+    ));
     let path = out.to_str().unwrap_or_default().to_string();
-    let (code, _, stderr) = blk(&[
-        "run",
-        "tests/models/filters.blk",
-        "--set",
-        "model.f1.num=[2]",
-        "-o",
-        &path,
-    ]);
+    let mut args = vec!["run", model];
+    for set in sets {
+        args.extend(["--set", set]);
+    }
+    args.extend(["-o", &path]);
+    let (code, _, stderr) = blk(&args);
     assert_eq!(code, 0, "{stderr}");
     let text = std::fs::read_to_string(&out).expect("written");
-    let last: Vec<f64> = text
-        .lines()
+    let _ = std::fs::remove_file(&out);
+    text.lines()
         .last()
         .expect("rows")
         .split(',')
         .map(|c| c.parse().expect("number"))
-        .collect();
-    let want = 2.0 * (1.0 - (-last[0] / 0.5).exp());
-    assert!((last[1] - want).abs() <= 1e-10, "{} vs {want}", last[1]);
-    let _ = std::fs::remove_file(&out);
+        .collect()
 }
 
 /// `--set` of a matrix param of the MIMO state space (`b`, unsized `mat<1>`), and of its
@@ -217,37 +223,19 @@ fn set_overrides_reach_coefficient_params() {
 /// `--set` ran with exit 0 and no effect, and x0 = [0, 0] was refused as one element.
 #[test]
 fn set_overrides_reach_matrix_params_of_the_mimo_state_space() {
-    let out = std::env::temp_dir().join(format!("blk-mimo-set-{}.csv", std::process::id()));
-    let path = out.to_str().unwrap_or_default().to_string();
-    let (code, _, stderr) = blk(&[
-        "run",
+    let last = last_row_with_sets(
         "tests/models/mimo.blk",
-        "--set",
-        "model.lagged.b=[2, 0; 0, 2]",
-        "--set",
-        "model.lagged.x0=[0, 0]",
-        "-o",
-        &path,
-    ]);
-    assert_eq!(code, 0, "{stderr}");
-    let text = std::fs::read_to_string(&out).expect("written");
-    let last: Vec<f64> = text
-        .lines()
-        .last()
-        .expect("rows")
-        .split(',')
-        .map(|c| c.parse().expect("number"))
-        .collect();
+        &["model.lagged.b=[2, 0; 0, 2]", "model.lagged.x0=[0, 0]"],
+    );
     let want = 6.0 * (1.0 - (-last[0]).exp());
     assert!((last[1] - want).abs() <= 1e-10, "{} vs {want}", last[1]);
-    let _ = std::fs::remove_file(&out);
     let (code, _, stderr) = blk(&[
         "run",
         "tests/models/mimo.blk",
         "--set",
         "model.lagged.b=[2, 0; 0]",
         "-o",
-        &path,
+        "/dev/null",
     ]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("not numbers of matching sizes"), "{stderr}");
