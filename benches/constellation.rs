@@ -1,4 +1,4 @@
-//! The `constellation` variant of WORKLOAD.md: N satellites under point-mass + J2 gravity,
+//! The `constellation` variant of benches/WORKLOAD.md: N satellites under point-mass + J2 gravity,
 //! RK4 at 10 s for one day (8 640 steps), as `examples/bench/constellation.blk` (an array of
 //! N instances) run by `blk run`, against the hand-written native program
 //! (`benches/native/constellation.rs`), for N = 1, 10, 100, 1 000 and 10 000. Both are

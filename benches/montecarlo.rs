@@ -1,4 +1,4 @@
-//! The Monte Carlo figure of merit (issue 3, WORKLOAD.md `montecarlo`): 1000 runs of the
+//! The Monte Carlo figure of merit (issue 3, benches/WORKLOAD.md `montecarlo`): 1000 runs of the
 //! 10 s ballistic6dof variant with `blk mc --jobs 1` and `--jobs 2`, whole process each,
 //! measured alternately; prints the speed-up (target ≥ 1.8 on 2 cores) and, for scale, the
 //! hand-written native program doing the same runs on 1 and 2 threads.

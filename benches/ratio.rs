@@ -1,4 +1,4 @@
-//! The evaluator's figure of merit (issue 3, WORKLOAD.md): wall time of
+//! The evaluator's figure of merit (issue 3, benches/WORKLOAD.md): wall time of
 //! `blk run examples/bench/ballistic6dof.blk` over the hand-written native program for the
 //! same equations, whole process each, measured alternately in the same run; and the cost
 //! of one RK4 step for each, net of start-up (the 60 s run less a one-step run, over the

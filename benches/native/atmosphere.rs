@@ -1,8 +1,8 @@
-//! US Standard Atmosphere 1976 density table and its lookup (WORKLOAD.md,
+//! US Standard Atmosphere 1976 density table and its lookup (benches/WORKLOAD.md,
 //! "Right-hand side" item 3 and "Density table").
 
 /// Breakpoints of the density table: (geometric altitude in km, density in
-/// kg/m^3), copied from the "Density table" section of WORKLOAD.md
+/// kg/m^3), copied from the "Density table" section of benches/WORKLOAD.md
 /// (`ussa1976` 0.3.4, rounded to 7 significant digits).
 const TABLE_KM: [(f64, f64); 109] = [
     (0.0, 1.225000e+00),
@@ -150,7 +150,7 @@ const UNIFORM_TOP_M: f64 = 86_000.0;
 ///
 /// Linear interpolation *in density* (not in log density) between the table
 /// breakpoints; below 0 m the sea-level value 1.225 is returned and above
-/// 1000 km the 1000 km value (WORKLOAD.md item 3: clamping, not
+/// 1000 km the 1000 km value (benches/WORKLOAD.md item 3: clamping, not
 /// extrapolation — the 60 s trajectory ends about 2.5 km below h = 0).
 pub fn density(h: f64) -> f64 {
     if h <= ALT_M[0] {

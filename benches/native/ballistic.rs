@@ -1,4 +1,4 @@
-//! The 14-state 6-DOF ballistic workload `ballistic6dof` (WORKLOAD.md,
+//! The 14-state 6-DOF ballistic workload `ballistic6dof` (benches/WORKLOAD.md,
 //! "State", "Constants", "Right-hand side", "Initial state, integrator,
 //! output").
 
@@ -9,14 +9,14 @@ use crate::linalg::{Mat3, Vec3, cross, dot, inverse, mat_t_vec, mat_vec, norm};
 /// Number of states: r (3), v (3), q (4, scalar last), w (3), x_f (1).
 pub const STATES: usize = 14;
 
-/// The state vector, in WORKLOAD.md order:
+/// The state vector, in benches/WORKLOAD.md order:
 /// `rx ry rz vx vy vz qx qy qz qw p q r x_f`.
 pub type State = [f64; STATES];
 
 /// One recorded row: `t` followed by the 14 states.
 pub type Row = [f64; STATES + 1];
 
-/// CSV header of the recorded rows (WORKLOAD.md, "What `blk run` must write").
+/// CSV header of the recorded rows (benches/WORKLOAD.md, "What `blk run` must write").
 pub const CSV_HEADER: &str = "t,r.x,r.y,r.z,v.x,v.y,v.z,q.x,q.y,q.z,q.w,w.x,w.y,w.z,xf";
 
 /// Short names of the states, for printing the final state.
@@ -48,12 +48,12 @@ const INERTIA: Mat3 = [[0.5, 0.01, 0.0], [0.01, 2.0, 0.0], [0.0, 0.0, 2.0]];
 pub struct Vehicle {
     /// Inertia matrix I, kg m^2.
     inertia: Mat3,
-    /// Its inverse, precomputed once (allowed by WORKLOAD.md item 8).
+    /// Its inverse, precomputed once (allowed by benches/WORKLOAD.md item 8).
     inertia_inv: Mat3,
 }
 
 impl Vehicle {
-    /// The vehicle of WORKLOAD.md "Constants".
+    /// The vehicle of benches/WORKLOAD.md "Constants".
     pub fn reference() -> Self {
         // The constant matrix is regular (det = 1.9998), so the inverse
         // always exists; a failure here would be a programming error.
@@ -65,7 +65,7 @@ impl Vehicle {
     }
 }
 
-/// The initial state of WORKLOAD.md: r0 = (Re + 1000, 0, 0) m,
+/// The initial state of benches/WORKLOAD.md: r0 = (Re + 1000, 0, 0) m,
 /// v0 = (250, 0, 400) m/s, q0 = identity, w0 = (20, 0.1, 0) rad/s, x_f0 = 0.
 pub fn initial_state() -> State {
     let mut x = [0.0; STATES];
@@ -79,7 +79,7 @@ pub fn initial_state() -> State {
 }
 
 /// Direction cosine matrix inertial -> body from q = (x, y, z, w), in exactly
-/// the unit-quaternion form of WORKLOAD.md item 4: inside the RK4 stages `q`
+/// the unit-quaternion form of benches/WORKLOAD.md item 4: inside the RK4 stages `q`
 /// is not exactly unit, and this particular form is what fixes the round-off
 /// driven out-of-plane motion (ry, vy).
 #[inline(always)]
@@ -104,7 +104,7 @@ pub fn dcm(q: &[f64; 4]) -> Mat3 {
     ]
 }
 
-/// Quaternion kinematics, scalar last, passive (WORKLOAD.md item 9):
+/// Quaternion kinematics, scalar last, passive (benches/WORKLOAD.md item 9):
 /// `d(qx,qy,qz)/dt = 0.5 (qw w - w × qv)`, `dqw/dt = -0.5 w · qv`.
 #[inline(always)]
 pub fn quaternion_rate(q: &[f64; 4], w: &Vec3) -> [f64; 4] {
@@ -119,7 +119,7 @@ pub fn quaternion_rate(q: &[f64; 4], w: &Vec3) -> [f64; 4] {
     ]
 }
 
-/// Right-hand side f(x) of WORKLOAD.md items 1–9.
+/// Right-hand side f(x) of benches/WORKLOAD.md items 1–9.
 #[inline(always)]
 pub fn rhs(x: &State, vehicle: &Vehicle) -> State {
     let r = [x[0], x[1], x[2]];
@@ -183,7 +183,7 @@ fn offset(x: &State, h: f64, k: &State) -> State {
 }
 
 /// One classic RK4 step of size `dt`, followed by the normalisation of q
-/// (after each full step only, never inside the stages: WORKLOAD.md
+/// (after each full step only, never inside the stages: benches/WORKLOAD.md
 /// "Initial state, integrator, output").
 #[inline(always)]
 pub fn rk4_step(x: &mut State, dt: f64, vehicle: &Vehicle) {
@@ -198,7 +198,7 @@ pub fn rk4_step(x: &mut State, dt: f64, vehicle: &Vehicle) {
     }
     // Scaling by the reciprocal rather than dividing each component: with it
     // every state except the round-off driven ry, vy comes out bit-identical
-    // to WORKLOAD.md's 17-digit reference states (dividing differs in the
+    // to benches/WORKLOAD.md's 17-digit reference states (dividing differs in the
     // last bits of q, and through q in w, x_f).
     let inv_norm = 1.0 / (x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9]).sqrt();
     for qi in &mut x[6..10] {
@@ -261,10 +261,10 @@ pub fn write_csv(out: &mut impl std::io::Write, rows: &[Row]) -> std::io::Result
 mod tests {
     use super::*;
 
-    /// 17-digit reference final state for t_final = 2 s (WORKLOAD.md).
+    /// 17-digit reference final state for t_final = 2 s (benches/WORKLOAD.md).
     #[allow(
         clippy::excessive_precision,
-        reason = "kept digit for digit as printed in WORKLOAD.md"
+        reason = "kept digit for digit as printed in benches/WORKLOAD.md"
     )]
     const REF_2S: State = [
         6.3796100375605905e6,
@@ -283,10 +283,10 @@ mod tests {
         9.2124932078686257e0,
     ];
 
-    /// 17-digit reference final state for t_final = 60 s (WORKLOAD.md).
+    /// 17-digit reference final state for t_final = 60 s (benches/WORKLOAD.md).
     #[allow(
         clippy::excessive_precision,
-        reason = "kept digit for digit as printed in WORKLOAD.md"
+        reason = "kept digit for digit as printed in benches/WORKLOAD.md"
     )]
     const REF_60S: State = [
         6.3756043636919986e6,
@@ -318,10 +318,10 @@ mod tests {
         )
     }
 
-    /// Checks a final state against a reference: ~1e-12 relative (WORKLOAD.md)
+    /// Checks a final state against a reference: ~1e-12 relative (benches/WORKLOAD.md)
     /// for every component, measured against the norm of its physical group,
     /// except ry and vy, which are round-off driven and must only agree in
-    /// order of magnitude (WORKLOAD.md items 4/5).
+    /// order of magnitude (benches/WORKLOAD.md items 4/5).
     fn assert_matches(x: &State, reference: &State) {
         for (lo, hi) in GROUPS {
             let scale = reference[lo..hi].iter().map(|c| c * c).sum::<f64>().sqrt();

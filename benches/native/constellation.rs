@@ -1,4 +1,4 @@
-//! Variant `constellation` (WORKLOAD.md): N independent satellites under
+//! Variant `constellation` (benches/WORKLOAD.md): N independent satellites under
 //! point-mass + J2 gravity, integrated as one system of 6N states.
 
 use crate::gravity::{MU, RE, j2_acceleration};
@@ -19,7 +19,7 @@ const SEMI_MAJOR_AXIS: f64 = RE + 500e3;
 const INCLINATION_DEG: f64 = 53.0;
 
 /// Initial state of `n` satellites: circular orbits, RAAN 0, argument of
-/// latitude `u_i = 2π i / n` (WORKLOAD.md, variant `constellation`).
+/// latitude `u_i = 2π i / n` (benches/WORKLOAD.md, variant `constellation`).
 pub fn initial_state(n: usize) -> Vec<f64> {
     let a = SEMI_MAJOR_AXIS;
     let speed = (MU / a).sqrt();
@@ -82,7 +82,7 @@ impl Propagator {
     ///
     /// Each stage is evaluated over all satellites before the next one
     /// starts, i.e. RK4 is applied to the 6N vector as one system, as
-    /// WORKLOAD.md specifies. The weighted sum accumulates in the order
+    /// benches/WORKLOAD.md specifies. The weighted sum accumulates in the order
     /// k1 + 2k2 + 2k3 + k4, like the ballistic integrator.
     pub fn step(&mut self, x: &mut [f64], dt: f64) {
         let half = 0.5 * dt;
@@ -127,7 +127,7 @@ mod tests {
     use super::*;
     use crate::ballistic::step_count;
 
-    /// WORKLOAD.md reference for satellite 0 of N = 1 after one day, as
+    /// benches/WORKLOAD.md reference for satellite 0 of N = 1 after one day, as
     /// printed there (12 significant digits).
     const REFERENCE: [f64; 6] = [
         3.75001478827e5,

@@ -1,15 +1,15 @@
-//! Zonal gravity, J2..J5 (WORKLOAD.md, "Right-hand side" item 1).
+//! Zonal gravity, J2..J5 (benches/WORKLOAD.md, "Right-hand side" item 1).
 //!
 //! The acceleration is the analytic gradient of
 //! `U(r) = mu/|r| [1 - sum_{k=2..5} Jk (Re/|r|)^k Pk(s)]`, `s = rz/|r|`,
-//! written as in WORKLOAD.md:
+//! written as in benches/WORKLOAD.md:
 //!
 //! ```text
 //! a = mu/|r|^2 [ (-1 + sum_k Jk u^k ((k+1) Pk + s Pk')) r/|r| - (sum_k Jk u^k Pk') z ]
 //! ```
 //!
 //! The tests check it against a central-difference gradient of `U`, both in
-//! total and for the perturbing part alone, as WORKLOAD.md asks.
+//! total and for the perturbing part alone, as benches/WORKLOAD.md asks.
 
 use crate::linalg::{Vec3, norm};
 
@@ -26,7 +26,7 @@ pub const J2: f64 = 1.08262668e-3;
 pub const J2_TO_J5: [f64; 4] = [J2, -2.53265649e-6, -1.61962159e-6, -2.27296083e-7];
 
 /// Legendre polynomials P2..P5 and their derivatives P2'..P5' at `s`, with
-/// the closed forms listed in WORKLOAD.md item 1.
+/// the closed forms listed in benches/WORKLOAD.md item 1.
 #[inline(always)]
 fn legendre(s: f64) -> ([f64; 4], [f64; 4]) {
     let s2 = s * s;
@@ -97,7 +97,7 @@ pub fn perturbing_acceleration(r: &Vec3, j: &[f64; 4]) -> Vec3 {
     ]
 }
 
-/// Point mass plus J2 only (the constellation variant: WORKLOAD.md's formula
+/// Point mass plus J2 only (the constellation variant: benches/WORKLOAD.md's formula
 /// with J3 = J4 = J5 = 0), specialised so the hot loop does not evaluate
 /// terms that are identically zero.
 #[inline(always)]
@@ -119,7 +119,7 @@ pub fn j2_acceleration(r: &Vec3) -> Vec3 {
     ]
 }
 
-/// Gravitational potential `U(r)` of WORKLOAD.md item 1 (point mass plus
+/// Gravitational potential `U(r)` of benches/WORKLOAD.md item 1 (point mass plus
 /// zonal terms), m^2/s^2; only needed to test the gradient.
 #[cfg(test)]
 pub fn potential(r: &Vec3, j: &[f64; 4]) -> f64 {

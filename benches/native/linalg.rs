@@ -1,7 +1,7 @@
 //! Minimal fixed-size vector and matrix helpers on plain `f64` arrays.
 //!
 //! The reference program deliberately avoids a linear-algebra crate: it is the
-//! "hand-written native program" of WORKLOAD.md, so every operation here is an
+//! "hand-written native program" of benches/WORKLOAD.md, so every operation here is an
 //! explicit, inlinable loop-free expression.
 
 /// A 3-vector.
@@ -51,7 +51,7 @@ pub fn mat_t_vec(m: &Mat3, v: &Vec3) -> Vec3 {
 /// Inverse of a general 3×3 matrix by the adjugate, or `None` if it is
 /// singular (determinant exactly zero or not finite).
 ///
-/// Used once to precompute I⁻¹, which WORKLOAD.md item 8 explicitly allows in
+/// Used once to precompute I⁻¹, which benches/WORKLOAD.md item 8 explicitly allows in
 /// place of solving the 3×3 system at every evaluation.
 pub fn inverse(m: &Mat3) -> Option<Mat3> {
     let cof =

@@ -1,6 +1,6 @@
 //! Hand-written native Rust reference for the `ballistic6dof` workload and
 //! its `constellation` and `montecarlo` variants, defined exactly in
-//! `/work/shared/bench/WORKLOAD.md` (referred to as WORKLOAD.md below).
+//! `benches/WORKLOAD.md`.
 //!
 //! It is the baseline that `blk` models are compared against, number for
 //! number and in speed, so it uses only `std`, plain `f64` arrays and the
@@ -9,7 +9,7 @@
 //! Build and run it as the `native` example target, e.g.
 //! `cargo run --release --example native -- ballistic --t-final 60 --csv out.csv`
 //! (`--help` lists the modes); its unit tests, including the comparisons with
-//! WORKLOAD.md's reference results, run with
+//! benches/WORKLOAD.md's reference results, run with
 //! `cargo test --release --example native`.
 //!
 //! Results (final states, statistics) go to stdout with 12 significant
@@ -58,21 +58,21 @@ struct Cli {
 /// The workload selected on the command line, with its parameters.
 #[derive(Debug, PartialEq)]
 enum Mode {
-    /// WORKLOAD.md `ballistic6dof`.
+    /// benches/WORKLOAD.md `ballistic6dof`.
     Ballistic {
         /// Simulated time, s.
         t_final: f64,
         /// Where to write the recorded rows, if anywhere.
         csv: Option<PathBuf>,
     },
-    /// WORKLOAD.md variant `constellation`.
+    /// benches/WORKLOAD.md variant `constellation`.
     Constellation {
         /// Number of satellites N.
         satellites: usize,
         /// Simulated time, s.
         t_final: f64,
     },
-    /// WORKLOAD.md variant `montecarlo`.
+    /// benches/WORKLOAD.md variant `montecarlo`.
     MonteCarlo {
         /// Number of runs M.
         runs: usize,

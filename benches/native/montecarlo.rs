@@ -1,10 +1,10 @@
-//! Variant `montecarlo` (WORKLOAD.md): M runs of the ballistic workload with
+//! Variant `montecarlo` (benches/WORKLOAD.md): M runs of the ballistic workload with
 //! perturbed initial velocity, split across threads.
 
 use crate::ballistic::{self, DT, Vehicle};
 use crate::linalg::Vec3;
 
-/// Default seed of WORKLOAD.md's reference.
+/// Default seed of benches/WORKLOAD.md's reference.
 pub const DEFAULT_SEED: u64 = 42;
 
 /// Default number of runs M.
@@ -16,10 +16,10 @@ pub const T_FINAL: f64 = 10.0;
 /// Standard deviation of each initial-velocity perturbation component, m/s.
 const SIGMA_V: f64 = 3.0;
 
-/// Multiplier that decorrelates the per-run generator states (WORKLOAD.md).
+/// Multiplier that decorrelates the per-run generator states (benches/WORKLOAD.md).
 const RUN_STRIDE: u64 = 0xD1B5_4A32_D192_ED03;
 
-/// SplitMix64 pseudo-random generator, exactly as WORKLOAD.md specifies.
+/// SplitMix64 pseudo-random generator, exactly as benches/WORKLOAD.md specifies.
 #[derive(Clone, Debug)]
 pub struct SplitMix64 {
     state: u64,

@@ -1,4 +1,4 @@
-//! Attitude: blk's quaternion and DCM (DESIGN §7), the conversion from the document's
+//! Attitude: blk's quaternion and DCM (docs/design.md §7), the conversion from the document's
 //! scalar-first quaternion, the gravity-gradient torque of a spherical central body, and
 //! the checks that an inertia tensor belongs to a rigid body.
 //!
@@ -289,7 +289,7 @@ mod tests {
     #[test]
     fn the_documents_kinematics_is_blks_with_a_factor_minus_one_half() {
         // The document prints q̇ = Ω(ω) q with Ω's first row [0, ω1, ω2, ω3], scalar first,
-        // without a factor (DESIGN §8, erratum 5). With the factor −½ it equals blk's
+        // without a factor (docs/design.md §8, erratum 5). With the factor −½ it equals blk's
         // q̇ = ½ q ⊗ (ω, 0) after the reordering above.
         let q = scalar_last_to_scalar_first([0.2, -0.1, 0.3, 0.9]);
         let [w1, w2, w3] = [0.3, -1.2, 0.7];

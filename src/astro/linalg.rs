@@ -2,7 +2,7 @@
 //! arrays (the layout `sofars` uses and the evaluator's slots take as they are).
 //!
 //! In: arrays. Out: arrays. Matrices are row-major `[[row 1], [row 2], [row 3]]`, as they
-//! cross blk's ports (DESIGN §7). The elementary rotations are *passive* (they rotate the
+//! cross blk's ports (docs/design.md §7). The elementary rotations are *passive* (they rotate the
 //! frame, as SOFA's `iauRx`/`iauRz`): `r_x(θ) v` gives the coordinates of `v` in a frame
 //! turned by `θ` about x. No allocation, no panics.
 
@@ -10,7 +10,7 @@
 pub type Vec3 = [f64; 3];
 /// A 3×3 matrix, row-major.
 pub type Mat3 = [[f64; 3]; 3];
-/// A quaternion, scalar last: `[q1, q2, q3, q4]`, `q4 = cos(θ/2)` (DESIGN §7).
+/// A quaternion, scalar last: `[q1, q2, q3, q4]`, `q4 = cos(θ/2)` (docs/design.md §7).
 pub type Quat = [f64; 4];
 
 /// The identity matrix.

@@ -7,7 +7,7 @@
 //! seconds, metres), calendar dates as `[Y, M, D, h, m, s]` arrays, and the *text* of the
 //! data files (IERS `finals2000A`, ICGEM `.gfc`), which the caller reads through the
 //! project's loader. What goes out: values — matrices, quaternions (blk's scalar-last,
-//! inertial → fixed/body convention, DESIGN §7), states, coefficient tables — or an
+//! inertial → fixed/body convention, docs/design.md §7), states, coefficient tables — or an
 //! [`AstroError`] that says what is wrong and where (line numbers for files). What it must
 //! not do: no IO, no syntax tree, spans or diagnostics (callers turn errors into
 //! diagnostics), and no panics on any input: dates, elements and file contents are

@@ -1,5 +1,5 @@
 //! The stable diagnostic codes. A code, once shipped, is never renumbered or reused: add new
-//! ones at the end of their stage's range. The letter names the stage (STYLE.md): `P` parse,
+//! ones at the end of their stage's range. The letter names the stage (docs/style.md §3): `P` parse,
 //! `R` resolve, `T` types and shapes, `U` units, `E` structure of the instance tree, `L`
 //! algebraic loops, `S` simulation and study items, `W` warnings, `D` BOOM input decks.
 

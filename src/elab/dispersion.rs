@@ -3,7 +3,7 @@
 //! and, per run, the realized param values as [`Overrides`].
 //!
 //! Run `i` draws from one `ChaCha8Rng` seeded with the dispersion's seed on stream `i`
-//! (DESIGN §10), perturbations in declaration order, elements in slot order: the draws of
+//! (docs/design.md §10), perturbations in declaration order, elements in slot order: the draws of
 //! a run depend on the seed and the run index only, never on threads, shards or machines.
 //! This module does not run anything.
 

@@ -181,7 +181,7 @@ pub struct FlatWarning {
     pub origin: Origin,
 }
 
-/// A held value and when and how it changes (DESIGN §4): at `start + k * period` for
+/// A held value and when and how it changes (docs/design.md §4): at `start + k * period` for
 /// k = 0, 1, … (`period` 0: after every accepted major step), after the step that ends
 /// there is accepted. Minor (integrator stage) evaluations never change it.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,5 +1,5 @@
 //! Modes: the `if` conditions of the derivative cone, frozen between major steps
-//! (DESIGN §4; the Simulink and SystemBuild semantics of a switch).
+//! (docs/design.md §4; the Simulink and SystemBuild semantics of a switch).
 //!
 //! In: the ordered equations of a flat model and its initial equations. Out: the same
 //! equations, where each `if` (and each `sign`, below) of an equation the state derivatives

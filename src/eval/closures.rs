@@ -252,7 +252,7 @@ fn put<const N: usize>(s: &mut [f64], at: usize, v: [f64; N]) {
 pub(super) const WIDE: usize = 1 << 16;
 
 /// Slot memory as the micro-ops of a [`tape`] read and write it, one value at a time (so a
-/// value is read at the width it was written: no store-forwarding stalls, DESIGN §6).
+/// value is read at the width it was written: no store-forwarding stalls, docs/design.md §6).
 ///
 /// A slice checks every index. A vector of exactly [`WIDE`] slots (what the compiler
 /// allocates for every model that fits) masks the index instead, which the optimizer

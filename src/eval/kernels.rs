@@ -655,7 +655,7 @@ pub fn diag_identity(out: &mut [f64], n: usize) {
 }
 
 // ---------------------------------------------------------------------------------------
-// Quaternions: [x, y, z, w], scalar last, passive inertial → body (DESIGN §7)
+// Quaternions: [x, y, z, w], scalar last, passive inertial → body (docs/design.md §7)
 // ---------------------------------------------------------------------------------------
 
 /// `qmul(a, b)`: rotation `a` followed by rotation `b`, so that
@@ -681,7 +681,7 @@ pub fn qconj(q: &[f64; 4]) -> [f64; 4] {
 }
 
 /// The direction cosine matrix `C_BA` of `q_BA`, row-major, in exactly the unit-quaternion
-/// form of WORKLOAD.md §4 (within integrator stages q is not exactly unit, so the form
+/// form of benches/WORKLOAD.md item 4 (within integrator stages q is not exactly unit, so the form
 /// matters):
 /// `[[1-2(y²+z²), 2(xy+zw), 2(xz-yw)], [2(xy-zw), 1-2(x²+z²), 2(yz+xw)],
 ///   [2(xz+yw), 2(yz-xw), 1-2(x²+y²)]]`.

@@ -1500,7 +1500,7 @@ fn wrong_lengths_are_faults_not_panics() {
 }
 
 // ---------------------------------------------------------------------------------------
-// The benchmark model: ballistic 6-DOF (../shared/bench/WORKLOAD.md), hand-elaborated
+// The benchmark model: ballistic 6-DOF (benches/WORKLOAD.md), hand-elaborated
 // ---------------------------------------------------------------------------------------
 
 const DENSITY: [(f64, f64); 109] = [
@@ -1618,7 +1618,7 @@ const DENSITY: [(f64, f64); 109] = [
 const RE: f64 = 6378137.0;
 
 /// The model as the elaborator would give it for a `.blk` written with one `let` per
-/// quantity of WORKLOAD.md (no native blocks).
+/// quantity of benches/WORKLOAD.md (no native blocks).
 fn ballistic_model() -> FlatModel {
     use Builtin::*;
     let (mut b, s) = Builder::new(&[
@@ -1799,7 +1799,7 @@ fn ballistic_initial_state() -> Vec<f64> {
     ]
 }
 
-/// Classic RK4 with the quaternion normalized after each step (WORKLOAD.md).
+/// Classic RK4 with the quaternion normalized after each step (benches/WORKLOAD.md).
 fn rk4(evaluator: &mut dyn Evaluator, steps: usize, dt: f64) -> Vec<f64> {
     let mut x = ballistic_initial_state();
     let n = x.len();
@@ -1839,13 +1839,13 @@ fn rk4(evaluator: &mut dyn Evaluator, steps: usize, dt: f64) -> Vec<f64> {
 #[test]
 #[allow(
     clippy::excessive_precision,
-    reason = "the reference values as printed in WORKLOAD.md"
+    reason = "the reference values as printed in benches/WORKLOAD.md"
 )]
 fn ballistic_matches_the_native_reference_and_the_oracle() {
     let model = ballistic_model();
     let mut fast = compiled(&model);
     let stats = fast.stats();
-    // The closure budget of DESIGN §6, recorded: see the report in ARCHITECTURE.md.
+    // The closure budget of docs/design.md §6, recorded: see benches/README.md.
     println!("{stats:?}\n{}", fast.listing());
     // 59 ops in 3 closures: two tapes around the table lookup.
     assert!(stats.derivative_steps <= 3, "{stats:?}");
@@ -1875,7 +1875,7 @@ fn ballistic_matches_the_native_reference_and_the_oracle() {
     ];
     for (i, (got, want)) in x.iter().zip(reference).enumerate() {
         let want: f64 = want;
-        // ry and vy are round-off (WORKLOAD.md §4/5): magnitude only.
+        // ry and vy are round-off (benches/WORKLOAD.md items 4/5): magnitude only.
         let tolerance = if i == 1 || i == 4 {
             1e-9
         } else {

@@ -1,4 +1,4 @@
-//! Held values between major steps (DESIGN §4): zero-order holds, sampled noise, the
+//! Held values between major steps (docs/design.md §4): zero-order holds, sampled noise, the
 //! latched BOOM elements (triggers, hold, crossing counters) and the modes of the
 //! derivative cone's `if` conditions (`elab::modes`).
 //!

@@ -250,7 +250,7 @@ pub fn run_with(
             report.end = RunEnd::Fault(fault);
             return Ok(report);
         }
-        // A latch that switched inside the step (DESIGN §4): end the step at the first
+        // A latch that switched inside the step (docs/design.md §4): end the step at the first
         // switching instant, located on the dense output, so the latch changes there.
         let switches = held.switching(evaluator.slots());
         if !switches.is_empty() {

@@ -1,4 +1,4 @@
-//! Robustness (DESIGN.md §9): no input, however malformed, makes the front end or
+//! Robustness (docs/design.md §9): no input, however malformed, makes the front end or
 //! `blk check` panic, hang, or report a span outside its file; limits (nesting, sizes,
 //! recursion, instance counts) end in clear errors.
 //!

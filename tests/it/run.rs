@@ -228,8 +228,8 @@ fn a_run_time_fault_names_time_instance_and_equation_and_keeps_the_rows() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// WORKLOAD.md's reference final state at 60 s (hand-written native Rust, 17 digits).
-// The digits are WORKLOAD.md's, as published: more than an f64 holds is the point of 17.
+/// benches/WORKLOAD.md's reference final state at 60 s (hand-written native Rust, 17 digits).
+// The digits are benches/WORKLOAD.md's, as published: more than an f64 holds is the point of 17.
 #[allow(clippy::excessive_precision)]
 const REFERENCE_60S: [f64; 14] = [
     6.3756043636919986e6,
@@ -267,7 +267,7 @@ fn the_benchmark_model_ends_on_the_reference_state() {
         ]
     );
     let mut compiled = blk::eval::compile(&elaborated.model).expect("compiles");
-    // The closure budget (DESIGN §6; the figures are in ARCHITECTURE.md): the derivative
+    // The closure budget (docs/design.md §6; the figures are in benches/README.md): the derivative
     // cone is one tape, the table lookup included, of 46 micro-ops that fuse into 36.
     let stats = compiled.stats();
     println!("{stats:?}\n{}", compiled.listing());
@@ -282,7 +282,7 @@ fn the_benchmark_model_ends_on_the_reference_state() {
     assert_eq!(last[0], 60.0);
     for (index, (value, reference)) in last[1..].iter().zip(REFERENCE_60S).enumerate() {
         if index == 1 || index == 4 {
-            // ry and vy are round-off driven (WORKLOAD.md §4, §5): same magnitude only.
+            // ry and vy are round-off driven (benches/WORKLOAD.md items 4, 5): same magnitude only.
             assert!(
                 value.abs() < 1e-8 && value.abs() > 1e-12,
                 "component {index}: {value}"
@@ -297,7 +297,7 @@ fn the_benchmark_model_ends_on_the_reference_state() {
     }
 }
 
-/// WORKLOAD.md's reference for satellite 0 of the constellation with N = 1 after one day,
+/// benches/WORKLOAD.md's reference for satellite 0 of the constellation with N = 1 after one day,
 /// as printed there (12 significant digits).
 const CONSTELLATION_REFERENCE: [f64; 6] = [
     3.75001478827e5,

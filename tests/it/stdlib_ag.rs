@@ -273,7 +273,7 @@ fn quaternion_multiplier_and_dcm_match_scipy() {
         let active_pq: Vec<f64> = (0..9).map(|k| rpq[k][i]).collect();
         assert!(max_abs_diff(&out_cp[i], &row_major(&matrix(&active_p).transpose())) <= 1e-14);
         assert!(max_abs_diff(&out_cpq[i], &row_major(&matrix(&active_pq).transpose())) <= 1e-14);
-        // DESIGN §7: dcm(qmul(a, b)) = dcm(b) · dcm(a) — p first, then q.
+        // docs/design.md §7: dcm(qmul(a, b)) = dcm(b) · dcm(a) — p first, then q.
         let composed = matrix(&out_cq[i]) * matrix(&out_cp[i]);
         assert!(max_abs_diff(&out_cpq[i], &row_major(&composed)) <= 1e-14);
         // Back to the quaternion: ± the product, with the scalar part made non-negative.

@@ -216,7 +216,7 @@ fn imu_dead_reckons_the_true_state_with_perfect_sensors() {
     let active = Rotation3::from_euler_angles(phi, theta, psi);
     let q = UnitQuaternion::from_rotation_matrix(&active);
     // nalgebra's quaternion is the active body-to-inertial rotation; the inertial-to-body
-    // quaternion of DESIGN §7 has the same vector part and scalar (its DCM is the transpose).
+    // quaternion of docs/design.md §7 has the same vector part and scalar (its DCM is the transpose).
     let q0 = format!(
         "quat_xyzw({}, {}, {}, {})",
         format_exact(q.i),
