@@ -576,9 +576,9 @@ pub fn completion(analysis: &Analysis, file: FileId, position: Position) -> Vec<
             .collect();
     }
 
-    let mut items: Vec<CompletionItem> = lexer::KEYWORDS
+    let mut items: Vec<CompletionItem> = lexer::Keyword::ALL
         .iter()
-        .map(|keyword| item(keyword, CompletionItemKind::KEYWORD, None))
+        .map(|keyword| item(keyword.text(), CompletionItemKind::KEYWORD, None))
         .collect();
     if let Some(scope) = program.scopes.get(file.0 as usize) {
         for (name, item_ref) in &scope.items {

@@ -37,10 +37,8 @@ pub fn format(text: &str) -> Result<String, Vec<Diagnostic>> {
                 // nothing from its tokens).
                 Tok::Doc(_) => return None,
                 Tok::Ident(_) | Tok::Number(_) | Tok::Str(_) | Tok::Unit(_) => Kind::Operand,
-                Tok::Punct(word) if word.chars().all(char::is_alphabetic) => match *word {
-                    "true" | "false" => Kind::Operand,
-                    _ => Kind::Word,
-                },
+                Tok::Keyword(keyword) if keyword.is_literal() => Kind::Operand,
+                Tok::Keyword(_) => Kind::Word,
                 Tok::Punct(_) => Kind::Punct,
                 Tok::Poison | Tok::Error => return None,
             };

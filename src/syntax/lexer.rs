@@ -161,8 +161,123 @@ pub enum Tok {
     Poison,
     /// A character that starts no token (already reported).
     Error,
-    /// A keyword or punctuation, by its text.
-    Punct(&'static str),
+    /// A reserved word.
+    Keyword(Keyword),
+    /// An operator or bracket.
+    Punct(Punct),
+}
+
+/// Declares a closed set of tokens written as fixed text: the enum, its `ALL` members in
+/// order and `text()`, so that "which token is this" is asked of a type and the text is
+/// written once.
+macro_rules! fixed_tokens {
+    ($(#[$meta:meta])* $name:ident { $($variant:ident => $text:literal,)* }) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+        pub enum $name {
+            $(#[doc = concat!("`", $text, "`")] $variant,)*
+        }
+
+        impl $name {
+            /// Every member, in the order of the language reference.
+            pub const ALL: &'static [$name] = &[$($name::$variant,)*];
+
+            /// The text the token is written as.
+            pub fn text(self) -> &'static str {
+                match self {
+                    $($name::$variant => $text,)*
+                }
+            }
+        }
+    };
+}
+
+fixed_tokens! {
+    /// The words the grammar reserves (editors complete them).
+    Keyword {
+        Use => "use",
+        Const => "const",
+        Block => "block",
+        Native => "native",
+        Param => "param",
+        In => "in",
+        Out => "out",
+        Let => "let",
+        State => "state",
+        Der => "der",
+        Sim => "sim",
+        Dispersion => "dispersion",
+        If => "if",
+        Then => "then",
+        Else => "else",
+        And => "and",
+        Or => "or",
+        Not => "not",
+        True => "true",
+        False => "false",
+        For => "for",
+        When => "when",
+        Every => "every",
+        As => "as",
+        From => "from",
+    }
+}
+
+fixed_tokens! {
+    /// Operators, brackets and separators.
+    Punct {
+        LParen => "(",
+        RParen => ")",
+        LBracket => "[",
+        RBracket => "]",
+        LBrace => "{",
+        RBrace => "}",
+        Comma => ",",
+        Semi => ";",
+        Colon => ":",
+        ColonColon => "::",
+        Dot => ".",
+        DotDot => "..",
+        Assign => "=",
+        EqEq => "==",
+        NotEq => "!=",
+        Lt => "<",
+        Le => "<=",
+        Gt => ">",
+        Ge => ">=",
+        Plus => "+",
+        Minus => "-",
+        Star => "*",
+        Slash => "/",
+        Caret => "^",
+        Tilde => "~",
+    }
+}
+
+impl Keyword {
+    /// The keyword written `word`, if it is one.
+    pub fn from_text(word: &str) -> Option<Keyword> {
+        Keyword::ALL
+            .iter()
+            .copied()
+            .find(|keyword| keyword.text() == word)
+    }
+
+    /// Keywords that can only begin an item or a statement: seeing one inside brackets
+    /// means a bracket was left open, and the lexer closes the statement there so recovery
+    /// can go on.
+    fn starts_statement(self) -> bool {
+        use Keyword::*;
+        matches!(
+            self,
+            Use | Const | Block | Native | Param | Out | Let | State | Der | Sim | Dispersion
+        )
+    }
+
+    /// A literal value (`true`, `false`) rather than a word of the grammar's structure.
+    pub fn is_literal(self) -> bool {
+        matches!(self, Keyword::True | Keyword::False)
+    }
 }
 
 /// A number literal's value and whether it was written as an integer.
@@ -187,82 +302,37 @@ pub struct Lexed {
     pub diagnostics: Vec<Diagnostic>,
 }
 
-/// The words the grammar reserves (editors complete them).
-pub const KEYWORDS: &[&str] = &[
-    "use",
-    "const",
-    "block",
-    "native",
-    "param",
-    "in",
-    "out",
-    "let",
-    "state",
-    "der",
-    "sim",
-    "dispersion",
-    "if",
-    "then",
-    "else",
-    "and",
-    "or",
-    "not",
-    "true",
-    "false",
-    "for",
-    "when",
-    "every",
-    "as",
-    "from",
-];
-
-/// Keywords that can only begin an item or a statement: seeing one inside brackets means a
-/// bracket was left open, and the lexer closes the statement there so recovery can go on.
-const STATEMENT_KEYWORDS: &[&str] = &[
-    "use",
-    "const",
-    "block",
-    "native",
-    "param",
-    "out",
-    "let",
-    "state",
-    "der",
-    "sim",
-    "dispersion",
-];
-
 /// True for words the grammar reserves.
 pub fn is_keyword(word: &str) -> bool {
-    KEYWORDS.contains(&word)
+    Keyword::from_text(word).is_some()
 }
 
-fn punct_text(raw: Raw) -> Option<&'static str> {
+fn punct_of(raw: Raw) -> Option<Punct> {
     Some(match raw {
-        Raw::LParen => "(",
-        Raw::RParen => ")",
-        Raw::LBracket => "[",
-        Raw::RBracket => "]",
-        Raw::LBrace => "{",
-        Raw::RBrace => "}",
-        Raw::Comma => ",",
-        Raw::Colon => ":",
-        Raw::ColonColon => "::",
-        Raw::Dot => ".",
-        Raw::DotDot => "..",
-        Raw::Assign => "=",
-        Raw::EqEq => "==",
-        Raw::NotEq => "!=",
-        Raw::Lt => "<",
-        Raw::Le => "<=",
-        Raw::Gt => ">",
-        Raw::Ge => ">=",
-        Raw::Plus => "+",
-        Raw::Minus => "-",
-        Raw::Star => "*",
-        Raw::Slash => "/",
-        Raw::Caret => "^",
-        Raw::Tilde => "~",
+        Raw::LParen => Punct::LParen,
+        Raw::RParen => Punct::RParen,
+        Raw::LBracket => Punct::LBracket,
+        Raw::RBracket => Punct::RBracket,
+        Raw::LBrace => Punct::LBrace,
+        Raw::RBrace => Punct::RBrace,
+        Raw::Comma => Punct::Comma,
+        Raw::Colon => Punct::Colon,
+        Raw::ColonColon => Punct::ColonColon,
+        Raw::Dot => Punct::Dot,
+        Raw::DotDot => Punct::DotDot,
+        Raw::Assign => Punct::Assign,
+        Raw::EqEq => Punct::EqEq,
+        Raw::NotEq => Punct::NotEq,
+        Raw::Lt => Punct::Lt,
+        Raw::Le => Punct::Le,
+        Raw::Gt => Punct::Gt,
+        Raw::Ge => Punct::Ge,
+        Raw::Plus => Punct::Plus,
+        Raw::Minus => Punct::Minus,
+        Raw::Star => Punct::Star,
+        Raw::Slash => Punct::Slash,
+        Raw::Caret => Punct::Caret,
+        Raw::Tilde => Punct::Tilde,
         _ => return None,
     })
 }
@@ -379,66 +449,69 @@ impl<'t> Shaper<'t> {
         matches!(
             self.last_out(),
             Some(Tok::Ident(_) | Tok::Number(..) | Tok::Str(_) | Tok::Unit(_) | Tok::Poison)
-                | Some(Tok::Punct(")" | "]" | "true" | "false"))
+                | Some(Tok::Punct(Punct::RParen | Punct::RBracket))
+                | Some(Tok::Keyword(Keyword::True | Keyword::False))
         )
     }
 
-    /// Whether a pending newline ends the statement before a token of this text.
-    fn newline_ends_statement(&self, next: &str) -> bool {
+    /// Whether a pending newline ends the statement before the token `next`.
+    fn newline_ends_statement(&self, next: &Tok) -> bool {
+        use Punct::*;
         // `>` right after a unit closes a type (`vec3<m>`), it is no comparison.
         let closes_type = self.out.len() >= 2
-            && matches!(self.last_out(), Some(Tok::Punct(">")))
+            && matches!(self.last_out(), Some(Tok::Punct(Gt)))
             && matches!(self.out[self.out.len() - 2].1, Tok::Unit(_));
         // `*` right after `::` is a glob import, not a multiplication.
         let glob = self.out.len() >= 2
-            && matches!(self.last_out(), Some(Tok::Punct("*")))
-            && matches!(self.out[self.out.len() - 2].1, Tok::Punct("::"));
+            && matches!(self.last_out(), Some(Tok::Punct(Star)))
+            && matches!(self.out[self.out.len() - 2].1, Tok::Punct(ColonColon));
         let continues_after = match self.last_out() {
             None | Some(Tok::Sep) | Some(Tok::Doc(_)) => true,
-            Some(Tok::Punct(">")) if closes_type => false,
-            Some(Tok::Punct("*")) if glob => false,
-            Some(Tok::Punct(text)) => !matches!(*text, ")" | "]" | "}" | "true" | "false"),
+            Some(Tok::Punct(Gt)) if closes_type => false,
+            Some(Tok::Punct(Star)) if glob => false,
+            Some(Tok::Punct(punct)) => !matches!(punct, RParen | RBracket | RBrace),
+            Some(Tok::Keyword(keyword)) => !keyword.is_literal(),
             _ => false,
         };
-        let continues_before = matches!(
-            next,
-            "then"
-                | "else"
-                | "and"
-                | "or"
-                | "+"
-                | "-"
-                | "*"
-                | "/"
-                | "^"
-                | "=="
-                | "!="
-                | "<"
-                | "<="
-                | ">"
-                | ">="
-                | "."
-                | ".."
-                | "~"
-                | "every"
-                | "as"
-                | "from"
-                | "}"
-                | ")"
-                | "]"
-                | ","
-        );
+        let continues_before = match next {
+            Tok::Keyword(keyword) => matches!(
+                keyword,
+                Keyword::Then
+                    | Keyword::Else
+                    | Keyword::And
+                    | Keyword::Or
+                    | Keyword::Every
+                    | Keyword::As
+                    | Keyword::From
+            ),
+            Tok::Punct(punct) => matches!(
+                punct,
+                Plus | Minus
+                    | Star
+                    | Slash
+                    | Caret
+                    | EqEq
+                    | NotEq
+                    | Lt
+                    | Le
+                    | Gt
+                    | Ge
+                    | Dot
+                    | DotDot
+                    | Tilde
+                    | RBrace
+                    | RParen
+                    | RBracket
+                    | Comma
+            ),
+            _ => false,
+        };
         !(continues_after || continues_before)
     }
 
     fn push(&mut self, start: usize, tok: Tok, end: usize) {
-        let text: &str = match &tok {
-            Tok::Punct(text) => text,
-            Tok::Ident(_) | Tok::Number(..) | Tok::Str(_) | Tok::Unit(_) => "<operand>",
-            _ => "",
-        };
         if let Some(offset) = self.pending_newline.take()
-            && self.newline_ends_statement(text)
+            && self.newline_ends_statement(&tok)
         {
             self.out.push((offset, Tok::Sep, offset + 1));
             self.ifs = 0;
@@ -578,7 +651,10 @@ impl<'t> Shaper<'t> {
         {
             self.dangling_doc(start, end);
         }
-        if kind == Raw::Ident && STATEMENT_KEYWORDS.contains(&text) && self.depth() > 0 {
+        if kind == Raw::Ident
+            && Keyword::from_text(text).is_some_and(Keyword::starts_statement)
+            && self.depth() > 0
+        {
             // An unclosed bracket: end the statement here so the parser can recover.
             self.postfix_runs.truncate(1);
             if self.pending_newline.is_none() {
@@ -604,10 +680,12 @@ impl<'t> Shaper<'t> {
                 self.push(token.start, Tok::Str(value), token.end);
             }
             // `;` ends a statement, except inside brackets where it separates matrix rows.
-            Raw::Semi if self.depth() > 0 => self.push(token.start, Tok::Punct(";"), token.end),
+            Raw::Semi if self.depth() > 0 => {
+                self.push(token.start, Tok::Punct(Punct::Semi), token.end)
+            }
             Raw::Semi => self.push(token.start, Tok::Sep, token.end),
             _ => {
-                if let Some(punct) = punct_text(kind) {
+                if let Some(punct) = punct_of(kind) {
                     self.punct(kind, punct, token);
                 }
             }
@@ -629,16 +707,16 @@ impl<'t> Shaper<'t> {
         self.prefix_run = 0;
         if let Some(run) = self.postfix_runs.last_mut() {
             // An operand right after `.` continues a chain; otherwise it starts one.
-            if !matches!(self.out.last(), Some((_, Tok::Punct("."), _))) {
+            if !matches!(self.out.last(), Some((_, Tok::Punct(Punct::Dot), _))) {
                 *run = 0;
             }
         }
     }
 
     fn word(&mut self, token: RawToken, text: &str) {
-        if let Some(keyword) = KEYWORDS.iter().find(|keyword| **keyword == text) {
-            let prefix = *keyword == "not";
-            if *keyword == "if" {
+        if let Some(keyword) = Keyword::from_text(text) {
+            let prefix = keyword == Keyword::Not;
+            if keyword == Keyword::If {
                 self.ifs += 1;
             }
             if prefix {
@@ -649,7 +727,7 @@ impl<'t> Shaper<'t> {
             if let Some(run) = self.postfix_runs.last_mut() {
                 *run = 0;
             }
-            self.push(token.start, Tok::Punct(keyword), token.end);
+            self.push(token.start, Tok::Keyword(keyword), token.end);
             self.check_nesting(token.start, token.end);
             return;
         }
@@ -658,7 +736,7 @@ impl<'t> Shaper<'t> {
         if self.pending_newline.is_none()
             && matches!(
                 self.last_out(),
-                Some(Tok::Number(..)) | Some(Tok::Punct(")" | "]"))
+                Some(Tok::Number(..)) | Some(Tok::Punct(Punct::RParen | Punct::RBracket))
             )
         {
             self.position -= 1;
@@ -672,12 +750,12 @@ impl<'t> Shaper<'t> {
         self.push(token.start, Tok::Ident(text.to_string()), token.end);
         // `vec3<` after `:` opens a shaped type whose element unit follows.
         if self.out.len() >= 2
-            && matches!(self.out[self.out.len() - 2].1, Tok::Punct(":"))
+            && matches!(self.out[self.out.len() - 2].1, Tok::Punct(Punct::Colon))
             && matches!(self.peek_kind(0), Some(Ok(Raw::Lt)))
         {
             let lt = self.raw[self.position];
             self.position += 1;
-            self.push(lt.start, Tok::Punct("<"), lt.end);
+            self.push(lt.start, Tok::Punct(Punct::Lt), lt.end);
             self.type_position = true;
         }
     }
@@ -706,7 +784,7 @@ impl<'t> Shaper<'t> {
         );
     }
 
-    fn punct(&mut self, kind: Raw, punct: &'static str, token: RawToken) {
+    fn punct(&mut self, kind: Raw, punct: Punct, token: RawToken) {
         let operand_before = self.last_is_operand_end();
         match kind {
             Raw::LParen | Raw::LBracket => {
@@ -776,9 +854,16 @@ impl<'t> Shaper<'t> {
         let mut cut = self.out.len();
         while cut > 0 {
             match &self.out[cut - 1].1 {
-                Tok::Sep | Tok::Punct("=" | "{" | "}" | "," | ":" | "when" | "~")
-                    if self.depth_at(cut) == 0 =>
-                {
+                Tok::Sep
+                | Tok::Keyword(Keyword::When)
+                | Tok::Punct(
+                    Punct::Assign
+                    | Punct::LBrace
+                    | Punct::RBrace
+                    | Punct::Comma
+                    | Punct::Colon
+                    | Punct::Tilde,
+                ) if self.depth_at(cut) == 0 => {
                     break;
                 }
                 _ => cut -= 1,
@@ -820,9 +905,9 @@ impl<'t> Shaper<'t> {
         let mut depth = 0usize;
         for (_, tok, _) in &self.out[..index.saturating_sub(1)] {
             match tok {
-                Tok::Punct("(" | "[") => depth += 1,
-                Tok::Punct(")" | "]") => depth = depth.saturating_sub(1),
-                Tok::Sep | Tok::Punct("{" | "}") => depth = 0,
+                Tok::Punct(Punct::LParen | Punct::LBracket) => depth += 1,
+                Tok::Punct(Punct::RParen | Punct::RBracket) => depth = depth.saturating_sub(1),
+                Tok::Sep | Tok::Punct(Punct::LBrace | Punct::RBrace) => depth = 0,
                 _ => {}
             }
         }
@@ -910,6 +995,14 @@ impl UnitParser<'_, '_> {
         );
     }
 
+    /// Whether the operator `op` and the token after it continue a unit that ends at
+    /// `end`. After a number a unit is written without spaces (`9.81 m/s^2`), so a space
+    /// before or after `*`, `/` or `^` ends it and the operator is arithmetic: `1 Hz * time`
+    /// multiplies by `time`. In type position spaces may stay (`: kg * m^2`).
+    fn continues(&self, end: usize, op: RawToken) -> bool {
+        self.in_type || (op.start == end && self.peek(1).is_some_and(|next| next.start == op.end))
+    }
+
     /// product := power (('*' | '/') power)*
     fn product(&mut self) -> Option<Factors> {
         let (mut factors, start, mut end) = self.power()?;
@@ -919,6 +1012,9 @@ impl UnitParser<'_, '_> {
                 Ok(Raw::Slash) => true,
                 _ => break,
             };
+            if !self.continues(end, op) {
+                break;
+            }
             let saved = self.shaper.position;
             let saved_errors = self.errors.len();
             self.shaper.position += 1;
@@ -946,7 +1042,10 @@ impl UnitParser<'_, '_> {
     /// power := atom ('^' exponent)?
     fn power(&mut self) -> Option<Factors> {
         let (mut factors, start, mut end) = self.atom()?;
-        if let Some(caret) = self.peek(0).filter(|token| token.kind == Ok(Raw::Caret)) {
+        if let Some(caret) = self
+            .peek(0)
+            .filter(|token| token.kind == Ok(Raw::Caret) && self.continues(end, *token))
+        {
             self.shaper.position += 1;
             match self.exponent() {
                 Some((num, den, exp_end)) => {
