@@ -65,6 +65,8 @@ codes! {
         "A unit is a product of unit names with optional integer or rational exponents: `m/s^2`, `kg*m^2`, `m^(1/2)`, `s^-1`. A division sign must be followed by a unit name, an exponent by an integer or a parenthesized fraction.";
     FileTooLarge = "P010", Error, "file too large",
         "Source files are limited in size (see `docs/language.md`, limits) so that a mistaken input cannot exhaust memory.";
+    ExpressionTooDeep = "P011", Error, "expression too deep",
+        "An expression stands for more than 1000 operations in a row: a chain of operators such as a sum of a thousand terms, counted together with the nesting around it. Every later stage may then walk it on an ordinary stack (in the editor, in each Monte Carlo worker). Add the elements of a vector with `sum(...)`, or split the expression into `let` bindings.";
     UnknownName = "R001", Error, "unknown name",
         "A name that is not declared in the block, not a constant or block in scope, and not a built-in. The help line suggests the closest name in scope.";
     DuplicateDefinition = "R002", Error, "duplicate definition",
@@ -182,7 +184,7 @@ codes! {
     UnusedInput = "W005", Warning, "unused input",
         "An input port of a block that the block's equations never read, so whatever drives it has no effect. Remove it, or name it with a leading `_`.";
     UnitShadowsName = "W006", Warning, "unit name is also a signal name",
-        "After a number, names are read as units greedily: in `2 m / t`, `t` is the tonne even when the block has a signal `t`. Write `(2 m) / t` to divide by the signal.";
+        "No longer given. It warned that a name read as a unit after a number was also a signal of the block, when units were read greedily across spaces. Now a unit is written without spaces and a space ends it (`2 m / t` divides by the signal `t`, `2 m/t` is metres per tonne), so the reading is always the one on the page. The code is kept so that its number is never reused.";
     ReadOutsideFolder = "W007", Warning, "file read outside the model's folder",
         "A `use \"…\"` or `table(\"…\")` reads a file that lies outside the folder of the model file (and the folders below it), once links and `..` are resolved: `../common/lib.blk`, `/etc/…`. blk reads it (a shared library beside the model's folder is common); the note names the file so that a model that reads elsewhere on the machine does not do so unseen. Its hash is in the provenance of every output, like every file a run reads.";
     DeckFileUnreadable = "D001", Error, "deck file cannot be read",

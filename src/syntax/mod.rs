@@ -8,7 +8,10 @@
 pub mod ast;
 pub mod format;
 pub mod lexer;
+mod limits;
 mod parser;
+
+pub use limits::MAX_OPERATOR_DEPTH;
 
 use crate::base::{Diagnostic, FileId, Span};
 
@@ -28,13 +31,15 @@ pub fn parse(file: FileId, text: &str) -> Parsed {
     let lexed = lexer::lex(file, text);
     let mut diagnostics = lexed.diagnostics;
     let items = parser::parse_tokens(file, lexed.tokens, text.len(), &mut diagnostics);
+    let mut tree = ast::File {
+        doc: lexed.module_doc,
+        items,
+        span: Span::new(file, 0, text.len()),
+    };
+    limits::bound_file(&mut tree, &mut diagnostics);
     diagnostics.sort_by_key(|diagnostic| (diagnostic.span().start, diagnostic.span().end));
     Parsed {
-        file: ast::File {
-            doc: lexed.module_doc,
-            items,
-            span: Span::new(file, 0, text.len()),
-        },
+        file: tree,
         comments: lexed.comments,
         diagnostics,
     }
@@ -62,7 +67,10 @@ pub fn parse_expr(file: FileId, text: &str) -> ParsedExpr {
     while matches!(tokens.last(), Some((_, lexer::Tok::Sep, _))) {
         tokens.pop();
     }
-    let expr = parser::parse_expr_tokens(file, tokens, text.len(), &mut diagnostics);
+    let mut expr = parser::parse_expr_tokens(file, tokens, text.len(), &mut diagnostics);
+    if let Some(expr) = &mut expr {
+        limits::bound_expr(expr, &mut diagnostics);
+    }
     diagnostics.sort_by_key(|diagnostic| (diagnostic.span().start, diagnostic.span().end));
     ParsedExpr {
         expr: expr.filter(|_| !diagnostics.iter().any(Diagnostic::is_error)),
