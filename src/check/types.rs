@@ -117,8 +117,8 @@ pub fn show_ty(ty: &Ty, names: VarNames) -> String {
 }
 
 /// Read a unit written after a number, where names of the enclosing block are in scope:
-/// a name that is both a signal and a unit (or only a signal) is the classic slip of
-/// `2 m * k`, so it gets its own message.
+/// a name joined to the unit that is no unit but a signal of the block (`1 Hz*time`) gets
+/// a message that shows the other reading, with spaces (`1 Hz * time`).
 pub fn read_unit_in_scope(
     unit: &ast::UnitExpr,
     unit_params: &[Ident],
@@ -128,41 +128,53 @@ pub fn read_unit_in_scope(
     let mut own = Vec::new();
     let read = read_unit(unit, unit_params, &mut own);
     for diagnostic in own {
-        let name = unit
+        let position = unit
             .factors
             .iter()
-            .find(|factor| factor.name.span == diagnostic.span())
-            .map(|factor| factor.name.name.clone());
-        match name {
-            Some(name) if diagnostic.code == Code::UnknownUnit && is_name(&name) => diagnostics.push(
-                Diagnostic::new(Code::UnknownUnit, format!("`{name}` is read as a unit here, and there is no such unit"), diagnostic.span(), "a name of this block, read as a unit")
-                    .with_help(format!("a unit follows a number greedily; to use the signal `{name}`, put the number and its unit in parentheses: `({}) …`", unit_number_hint(unit))),
-            ),
-            _ => diagnostics.push(diagnostic),
-        }
-    }
-    if read.is_some() {
-        // Only factors after the first: `2 m / t` is the trap; `0.5 s` is plainly a unit.
-        for factor in unit.factors.iter().skip(1) {
-            if is_name(&factor.name.name)
-                && !unit_params
-                    .iter()
-                    .any(|param| param.name == factor.name.name)
+            .position(|factor| factor.name.span == diagnostic.span());
+        match position {
+            Some(index)
+                if diagnostic.code == Code::UnknownUnit
+                    && is_name(&unit.factors[index].name.name) =>
             {
+                let name = &unit.factors[index].name.name;
                 diagnostics.push(
-                    Diagnostic::new(Code::UnitShadowsName, format!("`{}` is read as a unit, though it is also a name of this block", factor.name.name), factor.name.span, "read as a unit")
-                        .with_help(format!("a unit follows a number greedily; to use the signal `{}`, write the number and its unit in parentheses, e.g. `(2 m) / {}`", factor.name.name, factor.name.name)),
-                );
+                    Diagnostic::new(
+                        Code::UnknownUnit,
+                        format!("`{name}` is read as a unit here, and there is no such unit"),
+                        diagnostic.span(),
+                        "a name of this block, joined to a unit",
+                    )
+                    .with_help(other_reading(unit, index)),
+                )
             }
+            _ => diagnostics.push(diagnostic),
         }
     }
     read
 }
 
-fn unit_number_hint(unit: &ast::UnitExpr) -> String {
-    match unit.factors.first() {
-        Some(first) => format!("2 {}", first.name.name),
-        None => "2 m".to_string(),
+/// The help for a name read as a unit: how to write it so that it is the signal.
+fn other_reading(unit: &ast::UnitExpr, index: usize) -> String {
+    let factor = &unit.factors[index];
+    let name = &factor.name.name;
+    match index
+        .checked_sub(1)
+        .map(|before| &unit.factors[before].name.name)
+    {
+        Some(before) => {
+            let (op, verb) = if factor.exp_num < 0 {
+                ("/", "divide by")
+            } else {
+                ("*", "multiply by")
+            };
+            format!(
+                "a unit is written without spaces, so `{before}{op}{name}` is one unit; to {verb} the signal `{name}`, put spaces around `{op}`: `{before} {op} {name}`"
+            )
+        }
+        None => format!(
+            "a name right after a number is its unit; to multiply by the signal `{name}`, write `* {name}`"
+        ),
     }
 }
 
