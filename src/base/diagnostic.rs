@@ -1,3 +1,8 @@
+//! The project's own `Diagnostic`: severity, stable `Code`, message, labelled spans, notes
+//! and help. In: what a stage found. Out: a value collected per stage and rendered only at
+//! the edges (miette in the CLI, LSP diagnostics in the editor). It must not render or
+//! format for any particular output.
+
 use super::{Code, Span};
 
 /// How bad a diagnostic is. Errors make `blk check` exit 1; warnings do not.

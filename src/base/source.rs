@@ -1,3 +1,8 @@
+//! Source files and positions: `FileId`, byte `Span`s, a `SourceFile` with its line
+//! index, and the `SourceMap` of every file a run loaded. In: text already read by a loader.
+//! Out: spans and line/column lookups that every stage and both edges share. It must not
+//! read files or know about UTF-16 (the language server converts positions itself).
+
 use std::sync::Arc;
 
 /// Index of a file in a [`SourceMap`]. Printed `file3` in dumps.

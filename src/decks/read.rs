@@ -8,7 +8,12 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::deck::*;
+use super::deck::{
+    Analysis, Atmosphere, AtmosphereModel, BodyAero, BodyCoefficient, BoomDeck, Canard,
+    CanardCoefficient, Config, ControlInput, ControlOutput, ControlParameter, ControlSystem,
+    DeckFiles, Dispersion, DispersionTarget, DispersionVariable, ImpactPlane, MassProperties,
+    ProjectileModel, ProjectileSignal, RocketMotor, Switches, Table, TimeSettings,
+};
 use super::lines::{Cursor, RawTable, Token};
 use super::units::{FOOT, POUND_FORCE, SLUG_FOOT2, SLUG_PER_FOOT3, mass_of_weight};
 use super::{DeckLoader, DeckRead, MAX_DECK_FILE_BYTES};
