@@ -4,6 +4,7 @@ mod boom_decks;
 mod boom_reference;
 mod cli;
 mod corpus;
+mod depth;
 mod docs;
 mod faults;
 mod filters;
