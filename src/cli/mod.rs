@@ -206,24 +206,7 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
     let roots: Vec<RootSource> = files.iter().cloned().map(RootSource::Path).collect();
     let analysis = front::analyze(&DiskLoader, &roots);
     match format {
-        Format::Human => {
-            // Beyond a few hundred, more reports help no one and rendering each costs a
-            // scan of its file; the JSON format lists every one.
-            let shown = analysis.diagnostics.len().min(MAX_RENDERED);
-            let text = render_human(analysis.sources(), &analysis.diagnostics[..shown], 100);
-            let _ = std::io::stderr().write_all(text.as_bytes());
-            if analysis.diagnostics.len() > shown {
-                eprintln!(
-                    "… and {} more diagnostics not shown; `blk check --format json` lists them all",
-                    analysis.diagnostics.len() - shown
-                );
-            }
-            let errors = analysis.diagnostics.iter().filter(|d| d.is_error()).count();
-            let warnings = analysis.diagnostics.len() - errors;
-            if errors > 0 || warnings > 0 {
-                eprintln!("{}", summary(errors, warnings));
-            }
-        }
+        Format::Human => print_diagnostics(&analysis),
         Format::Json => {
             let json = render_json(analysis.sources(), &analysis.diagnostics);
             println!("{json}");
@@ -233,6 +216,27 @@ fn check(files: &[PathBuf], format: Format) -> ExitCode {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+/// Print every diagnostic of the front end to stderr (at most [`MAX_RENDERED`], the rest
+/// counted) and the summary line, the same way for `check`, `run` and `mc`.
+pub(super) fn print_diagnostics(analysis: &front::Analysis) {
+    // Beyond a few hundred, more reports help no one and rendering each costs a scan of its
+    // file; the JSON format lists every one.
+    let shown = analysis.diagnostics.len().min(MAX_RENDERED);
+    let text = render_human(analysis.sources(), &analysis.diagnostics[..shown], 100);
+    let _ = std::io::stderr().write_all(text.as_bytes());
+    if analysis.diagnostics.len() > shown {
+        eprintln!(
+            "… and {} more diagnostics not shown; `blk check --format json` lists them all",
+            analysis.diagnostics.len() - shown
+        );
+    }
+    let errors = analysis.diagnostics.iter().filter(|d| d.is_error()).count();
+    let warnings = analysis.diagnostics.len() - errors;
+    if errors > 0 || warnings > 0 {
+        eprintln!("{}", summary(errors, warnings));
     }
 }
 

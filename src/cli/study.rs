@@ -74,8 +74,10 @@ pub(super) fn prepare(
         .map(|set| SetArg::split(set))
         .collect::<Result<Vec<_>, _>>()?;
     let analysis = front::analyze(&DiskLoader, &[RootSource::Path(file.to_path_buf())]);
-    report_errors(&analysis)?;
-    report_outside_reads(&analysis);
+    // With `--set`, the model is analysed again with the values: its report is the one shown.
+    if sets.is_empty() || analysis.has_errors() {
+        report(&analysis)?;
+    }
     let (study, name) = pick(&analysis, kind, wanted).ok_or(ExitCode::from(2))?;
     if sets.is_empty() {
         let (model_sha256, inputs) = input_hashes(&analysis);
@@ -101,7 +103,7 @@ pub(super) fn prepare(
         }
     };
     let analysis = analyze_with_sets(file, &sim_name, &set_args)?;
-    report_errors(&analysis)?;
+    report(&analysis)?;
     let find = |kind: StudyKind, wanted: &str| {
         analysis
             .program
@@ -173,21 +175,6 @@ fn input_hashes(analysis: &Analysis) -> (String, Vec<InputHash>) {
         .map(|input| input.sha256.clone())
         .unwrap_or_default();
     (model, inputs)
-}
-
-/// The W007 notes (files read outside the model's folder): `run` and `mc` print no other
-/// warning of the check, but a read elsewhere on the machine is never silent.
-fn report_outside_reads(analysis: &Analysis) {
-    let notes: Vec<Diagnostic> = analysis
-        .diagnostics
-        .iter()
-        .filter(|diagnostic| diagnostic.code == Code::ReadOutsideFolder)
-        .cloned()
-        .collect();
-    if !notes.is_empty() {
-        let _ =
-            std::io::stderr().write_all(render_human(analysis.sources(), &notes, 100).as_bytes());
-    }
 }
 
 /// One `--set path=value` argument: its text and where the path and the value lie in it.
@@ -455,20 +442,15 @@ fn analyze_with_sets(file: &Path, sim: &str, sets: &[SetArg]) -> Result<Analysis
     Ok(front::analyze_loaded(loaded))
 }
 
-/// Print the errors of an analysis (exit code 1), if any.
-fn report_errors(analysis: &Analysis) -> Result<(), ExitCode> {
-    let errors: Vec<Diagnostic> = analysis
-        .diagnostics
-        .iter()
-        .filter(|d| d.is_error())
-        .cloned()
-        .collect();
-    if errors.is_empty() {
-        return Ok(());
+/// Print the diagnostics of the check as `blk check` does, errors and warnings alike, so
+/// both commands count the same; exit code 1 if there are errors.
+fn report(analysis: &Analysis) -> Result<(), ExitCode> {
+    super::print_diagnostics(analysis);
+    if analysis.has_errors() {
+        Err(ExitCode::from(1))
+    } else {
+        Ok(())
     }
-    let _ = std::io::stderr().write_all(render_human(analysis.sources(), &errors, 100).as_bytes());
-    eprintln!("{}", super::summary(errors.len(), 0));
-    Err(ExitCode::from(1))
 }
 
 /// Print diagnostics of a later stage; exit code 1.
