@@ -29,8 +29,10 @@
 /// start-up of a 1 000-satellite constellation.
 type HashMap<K, V> = std::collections::HashMap<K, V, foldhash::fast::FixedState>;
 
-use super::closures::{self, BinFn, Closure, Kind, MapFn, Micro, Stop, Wiring};
+use super::closures;
 use super::kernels::{self, FaultCode, PowPlan};
+use super::ops::{BinFn, Closure, Kind, MapFn, Stop, Wiring};
+use super::tape::{self, Micro};
 use super::{
     BuildError, Evaluator, Fault, check_derivatives, derivative_cone, derivative_owners,
     wrong_length,
@@ -136,10 +138,10 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
     let initial = layout.program(&lowerer, &initial_items, true)?;
 
     // A model that fits gets exactly `WIDE` slots, on which tapes need no bounds checks
-    // (`closures::Mem`); the slots past `total` are never read, except the last, which
+    // (`tape::slots::Mem`); the slots past `total` are never read, except the last, which
     // holds a fault's value (as the last slot of any slot vector does).
-    let capacity = if layout.total <= closures::WIDE {
-        closures::WIDE
+    let capacity = if layout.total <= tape::slots::WIDE {
+        tape::slots::WIDE
     } else {
         layout.total
     };
@@ -391,10 +393,6 @@ fn watch_set(model: &FlatModel, lw: &Lowerer, roots: &[Val], cone: &[bool]) -> V
     (0..marked.len()).filter(|i| marked[*i]).collect()
 }
 
-// ---------------------------------------------------------------------------------------
-// Programs and their inner loop
-// ---------------------------------------------------------------------------------------
-
 /// Which equation a step belongs to (for fault origins).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Item {
@@ -436,10 +434,6 @@ fn run(program: &Program, slots: &mut [f64]) -> Result<(), (usize, Stop)> {
     }
     Ok(())
 }
-
-// ---------------------------------------------------------------------------------------
-// Checking the model
-// ---------------------------------------------------------------------------------------
 
 fn validate(model: &FlatModel) -> Result<(), BuildError> {
     let n = model.state_count;
@@ -521,10 +515,6 @@ fn validate(model: &FlatModel) -> Result<(), BuildError> {
     }
     Ok(())
 }
-
-// ---------------------------------------------------------------------------------------
-// Lowering
-// ---------------------------------------------------------------------------------------
 
 /// Where a value lives before the layout: a constant, model slots, or an op's output
 /// (`offset` slots into it).
@@ -1358,10 +1348,6 @@ fn contiguous(values: &[Val]) -> Option<Loc> {
     Some(first.loc)
 }
 
-// ---------------------------------------------------------------------------------------
-// Layout and emission
-// ---------------------------------------------------------------------------------------
-
 /// What follows an equation's ops.
 #[derive(Clone, Copy)]
 enum Final {
@@ -1618,7 +1604,7 @@ impl Layout {
             origin.push(items[0]);
             tape_origin.push(items);
             notes.push(Note::Tape(parts));
-            let (tape, count) = closures::tape(micros);
+            let (tape, count) = tape::make(micros);
             *dispatches += count;
             steps.push(tape);
         };

@@ -1,5 +1,7 @@
 //! The math both evaluators share: domain-checked scalar functions, vector, matrix and
-//! quaternion algebra on plain slices and fixed-size arrays.
+//! quaternion algebra on plain slices and fixed-size arrays, and table lookup. In that
+//! order: scalars, vectors, matrices (row-major), quaternions (`[x, y, z, w]`, scalar
+//! last, passive inertial → body, docs/design.md §7), tables.
 //!
 //! Every kernel is written so that its fixed-size form (`dot3`, `inv3`, …) gives exactly
 //! the bits of its general form on the same size: the general forms call the fixed-size
@@ -73,10 +75,6 @@ impl FaultCode {
 
 /// A kernel's result.
 pub type KernelResult<T> = Result<T, FaultCode>;
-
-// ---------------------------------------------------------------------------------------
-// Scalars
-// ---------------------------------------------------------------------------------------
 
 /// Square root; faults on a negative argument (`-0.0` is not negative).
 #[inline]
@@ -285,10 +283,6 @@ pub fn truth(b: bool) -> f64 {
     if b { 1.0 } else { 0.0 }
 }
 
-// ---------------------------------------------------------------------------------------
-// Vectors
-// ---------------------------------------------------------------------------------------
-
 /// Dot product of two 3-vectors: `(a0 b0 + a1 b1) + a2 b2`.
 #[inline]
 pub fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -350,10 +344,6 @@ pub fn normalize(a: &[f64], out: &mut [f64]) {
         *o = if n == 0.0 { 0.0 } else { x / n };
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Matrices (row-major)
-// ---------------------------------------------------------------------------------------
 
 /// 3×3 matrix times 3-vector.
 #[inline]
@@ -654,10 +644,6 @@ pub fn diag_identity(out: &mut [f64], n: usize) {
     }
 }
 
-// ---------------------------------------------------------------------------------------
-// Quaternions: [x, y, z, w], scalar last, passive inertial → body (docs/design.md §7)
-// ---------------------------------------------------------------------------------------
-
 /// `qmul(a, b)`: rotation `a` followed by rotation `b`, so that
 /// `dcm(qmul(a, b)) = dcm(b) · dcm(a)`. In Shuster's scalar-last product `⊗` (for which
 /// `A(p ⊗ q) = A(p) A(q)`) this is `b ⊗ a`:
@@ -738,10 +724,6 @@ pub fn quat_of_dcm(c: &[f64; 9]) -> [f64; 4] {
         q
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Tables
-// ---------------------------------------------------------------------------------------
 
 /// Linear interpolation in a table, clamped at both ends: `ys[0]` for `x <= xs[0]`,
 /// `ys[n-1]` for `x >= xs[n-1]`, else along the interval `xs[i] <= x < xs[i+1]`. The

@@ -13,19 +13,51 @@
 //! flat model, used in messages) or units, and does no IO.
 //!
 //! **Invariant:** `derivatives` and `evaluate_all` do not allocate (the compiled one; the
-//! oracle may).
+//! oracle may). `tests/alloc.rs` counts it.
+//!
+//! The files, lowest first: [`kernels`] (the shared math), [`native`] (the native
+//! primitives on top of it), `analysis.rs` (the derivative cone, who defines each
+//! derivative, the faults both evaluators report), `ops.rs` (the vocabulary of lowered
+//! ops), `tape/` (runs of small ops as one closure: `tape/mod.rs` the micro-ops and
+//! batches, `tape/fuse.rs` their fusion, `tape/slots.rs` every read and write of a slot),
+//! `closures.rs` (one closure per op), [`compile`] (the compiler over all of them) and
+//! [`tree`] (the oracle, which shares only `kernels`, `native` and `analysis`). Each file
+//! names only files before it.
+//!
+//! Seams for the JIT issue, which will reshape `compile.rs` and `closures.rs`: the
+//! compiler is four phases in one file, and a code generator should cut along them.
+//! - **validate** (`compile::validate`): the flat model's slots and order, before anything
+//!   is lowered; it needs nothing of the rest and can be its own file as it is.
+//! - **lower** (`compile::Lowerer`, with `Val`, `Loc`, `Op`): expressions into
+//!   `ops::Kind` ops over values with shapes resolved, constants folded, common
+//!   subexpressions shared. Its output (the ops, their operands and the values the
+//!   equations and watches need) is the interface a machine-code back end should take.
+//! - **layout/emit** (`compile::Layout`, `compile::Emitter`): slots given to temporaries,
+//!   constants and working space, then the programs made, each op as a closure
+//!   (`closures::build`) or a run of them as a tape (`tape::make`). A JIT replaces this
+//!   phase, or adds a third target beside closures and tapes; layout stays shared, so that
+//!   the slot vector, and with it `slots()`, logging and faults, stay as they are.
+//! - **run** (`compile::Program` and its loop, `CompiledModel`'s `Evaluator` impl): the
+//!   fault protocol (`ops::Stop`, the last slot holding a fault's value) that a generated
+//!   function must keep, so that faults name the same equation as the oracle's.
 
+mod analysis;
 mod closures;
 pub mod compile;
-mod fuse;
 pub mod kernels;
 pub mod native;
+mod ops;
+mod tape;
 pub mod tree;
 
 #[cfg(test)]
 mod tests;
 
 use crate::elab::flat::{FlatModel, Origin};
+
+use analysis::{
+    check_derivatives, dependency_closure, derivative_cone, derivative_owners, wrong_length,
+};
 
 pub use compile::{CompileStats, CompiledModel};
 pub use tree::TreeModel;
@@ -124,90 +156,4 @@ pub fn compile(model: &FlatModel) -> Result<CompiledModel, BuildError> {
 /// The plain tree-walking evaluator, the oracle of the compiled one.
 pub fn tree(model: &FlatModel) -> TreeModel {
     tree::TreeModel::new(model)
-}
-
-// ---------------------------------------------------------------------------------------
-// Analysis shared by both evaluators: which slots an equation reads, the derivative cone,
-// who defines each derivative, and the fault messages.
-// ---------------------------------------------------------------------------------------
-
-/// For each slot, the (last) equation of `model.equations` that writes it.
-fn writers(model: &FlatModel) -> Vec<Option<usize>> {
-    let mut writer = vec![None; model.slot_count];
-    for (index, equation) in model.equations.iter().enumerate() {
-        for slot in equation.target.range() {
-            if let Some(cell) = writer.get_mut(slot) {
-                *cell = Some(index);
-            }
-        }
-    }
-    writer
-}
-
-/// Which equations the derivative slots depend on, transitively (through the slots they
-/// read; both branches of an `if` count).
-pub(crate) fn derivative_cone(model: &FlatModel) -> Vec<bool> {
-    crate::elab::flat::derivative_cone(&model.equations, model.state_count)
-}
-
-/// The equations marked in `seeds` and, transitively, every equation they read.
-pub(crate) fn dependency_closure(model: &FlatModel, seeds: Vec<bool>) -> Vec<bool> {
-    crate::elab::flat::dependency_closure(&model.equations, seeds)
-}
-
-/// For each state, the equation that defines its derivative.
-pub(crate) fn derivative_owners(model: &FlatModel) -> Vec<Option<usize>> {
-    let n = model.state_count;
-    let writer = writers(model);
-    (0..n)
-        .map(|j| writer.get(n + j).copied().flatten())
-        .collect()
-}
-
-/// The fault for the first non-finite entry of `dx`, if any.
-pub(crate) fn check_derivatives(
-    model: &FlatModel,
-    owners: &[Option<usize>],
-    time: f64,
-    dx: &[f64],
-) -> Result<(), Fault> {
-    if dx.iter().all(|d| d.is_finite()) {
-        return Ok(());
-    }
-    let Some((j, value)) = dx.iter().enumerate().find(|(_, d)| !d.is_finite()) else {
-        return Ok(());
-    };
-    let state = model
-        .states
-        .iter()
-        .find(|s| s.slots.range().contains(&j))
-        .map(|s| {
-            let offset = j - s.slots.start as usize;
-            if s.slots.len() > 1 {
-                format!("`{}` (element {})", s.path, offset + 1)
-            } else {
-                format!("`{}`", s.path)
-            }
-        })
-        .unwrap_or_else(|| format!("state slot s{j}"));
-    let origin = owners
-        .get(j)
-        .copied()
-        .flatten()
-        .and_then(|index| model.equations.get(index))
-        .map(|equation| equation.origin.clone());
-    Err(Fault {
-        time,
-        message: format!("the derivative of {state} is not finite ({value})"),
-        origin,
-    })
-}
-
-/// The fault for a state vector of the wrong length.
-pub(crate) fn wrong_length(time: f64, what: &str, found: usize, expected: usize) -> Fault {
-    Fault {
-        time,
-        message: format!("internal: {what} has {found} elements, the model has {expected} states"),
-        origin: None,
-    }
 }

@@ -1,6 +1,9 @@
 //! Tests of the evaluators: the kernels against independent references, the compiled
 //! evaluator against the tree-walking oracle (bit for bit), faults and their origins,
-//! sharing, the derivative cone, allocation-freedom, and the 6-DOF benchmark model.
+//! sharing, the derivative cone, allocation-freedom, and the 6-DOF benchmark model. In order:
+//! a tiny random generator (xorshift64*), builders of flat models by hand, the kernels, the
+//! compiled evaluator against the oracle on every operator and built-in, faults, structure,
+//! and the benchmark model elaborated by hand (benches/WORKLOAD.md).
 
 use super::kernels::{self, FaultKind};
 use super::{BuildError, CompiledModel, Evaluator, Fault, compile, tree};
@@ -9,10 +12,6 @@ use crate::check::types::Shape;
 use crate::elab::flat::{FlatEquation, FlatExpr, FlatModel, FlatSignal, Origin, SlotRange};
 use crate::resolve::Builtin;
 use crate::syntax::ast::{BinOp, UnaryOp};
-
-// ---------------------------------------------------------------------------------------
-// A tiny random generator (xorshift64*)
-// ---------------------------------------------------------------------------------------
 
 struct Rng(u64);
 
@@ -57,10 +56,6 @@ impl Rng {
         }
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Building flat models by hand
-// ---------------------------------------------------------------------------------------
 
 fn origin(what: &str) -> Origin {
     Origin {
@@ -285,10 +280,6 @@ fn assert_same(
         assert_eq!(bits(&dx_fast), bits(&dx_tree));
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Kernels against independent references
-// ---------------------------------------------------------------------------------------
 
 fn mat3_from(m: &[f64; 9]) -> nalgebra::Matrix3<f64> {
     nalgebra::Matrix3::from_row_slice(m)
@@ -595,10 +586,6 @@ fn interp_clamps_and_starts_from_the_last_interval() {
         );
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Compiled against the oracle, every operator and built-in
-// ---------------------------------------------------------------------------------------
 
 /// A model that uses every operator and built-in on every interesting shape; its states
 /// are the random inputs.
@@ -1064,10 +1051,6 @@ fn compiled_matches_tree_with_extreme_inputs() {
     });
 }
 
-// ---------------------------------------------------------------------------------------
-// Faults
-// ---------------------------------------------------------------------------------------
-
 fn both_fault(model: &FlatModel, x: &[f64]) -> Fault {
     let mut fast = compiled(model);
     let mut oracle = tree(model);
@@ -1324,10 +1307,6 @@ fn initial_values_may_depend_on_inputs_and_fault_there() {
     );
 }
 
-// ---------------------------------------------------------------------------------------
-// Structure: sharing, the cone, allocation, bad models
-// ---------------------------------------------------------------------------------------
-
 #[test]
 fn common_subexpressions_are_computed_once() {
     let shared = |b: &mut Builder, s: &[FlatExpr], second: FlatExpr| {
@@ -1498,10 +1477,6 @@ fn wrong_lengths_are_faults_not_panics() {
     assert!(oracle.derivatives(0.0, &[1.0], &mut dx).is_err());
     assert!(oracle.evaluate_all(0.0, &[]).is_err());
 }
-
-// ---------------------------------------------------------------------------------------
-// The benchmark model: ballistic 6-DOF (benches/WORKLOAD.md), hand-elaborated
-// ---------------------------------------------------------------------------------------
 
 const DENSITY: [(f64, f64); 109] = [
     (0.0, 1.225000e+00),

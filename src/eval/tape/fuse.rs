@@ -1,7 +1,7 @@
 //! Fusion of neighbouring micro-ops of a tape into one, where that saves dispatches and
 //! slot traffic and gives the same bits.
 //!
-//! In: the pieces of a tape (`closures::batches`). Out: the same pieces, with runs of
+//! In: the pieces of a tape (`batches`). Out: the same pieces, with runs of
 //! single micro-ops rewritten: the powers `x^2 … x^5` of one `x` become one
 //! [`Micro::Powers`] (the square computed once: the same products as `PowInt`'s); a
 //! matrix-vector product read by the dot product that follows becomes one
@@ -14,7 +14,7 @@
 //! It must not reorder anything or change an arithmetic operation: the oracle
 //! (`tree.rs`) computes the unfused form, and the two must agree bit for bit.
 
-use super::closures::{Micro, Piece};
+use super::{Micro, Piece};
 
 /// Fuse the runs of single micro-ops among `pieces` (see the module docs).
 pub(super) fn fuse(pieces: Vec<Piece>) -> Vec<Piece> {
