@@ -178,216 +178,304 @@ pub fn run_with(
 ) -> Result<RunReport, String> {
     let method = method(plan)?;
     let n = evaluator.state_count();
-    let mut integrator = Integrator::new(method, n);
-    let io = |error: std::io::Error| format!("cannot write the output: {error}");
-    let mut report = RunReport {
-        end: RunEnd::StopTime,
-        steps: 0,
-        rows: 0,
-        warnings: Vec::new(),
+    let mut runner = Runner {
+        integrator: Integrator::new(method, n),
+        evaluator,
+        plan,
+        row,
+        control,
+        held: Held::new(plan),
+        warnings: Warnings::new(plan),
+        report: RunReport {
+            end: RunEnd::StopTime,
+            steps: 0,
+            rows: 0,
+            warnings: Vec::new(),
+        },
+        x: Vec::new(),
+        t: plan.start,
+        every: plan.every.filter(|every| *every > 0.0),
+        log_index: 1,
+        last_logged: plan.start,
+        crossing_value: None,
+        tiny_cuts: 0,
     };
-    let mut warnings = Warnings::new(plan);
-    if let Err(fault) = evaluator.initialize(plan.start) {
-        report.end = RunEnd::Fault(fault);
-        return Ok(report);
+    match runner.run() {
+        Ok(end) => runner.report.end = end,
+        Err(Halt::Fault(fault)) => runner.report.end = RunEnd::Fault(fault),
+        Err(Halt::Error(message)) => return Err(message),
     }
-    let mut x: Vec<f64> = evaluator.slots()[..n].to_vec();
-    let mut t = plan.start;
-    if let Err(fault) = evaluator.evaluate_all(t, &x) {
-        report.end = RunEnd::Fault(fault);
-        return Ok(report);
+    Ok(runner.report)
+}
+
+/// Why a run leaves its loop before its end.
+enum Halt {
+    /// A run-time fault (time, block path, signal): the run ends with it, keeping the rows
+    /// written so far.
+    Fault(eval::Fault),
+    /// The run cannot go on (the output cannot be written, an instant cannot be located):
+    /// the error of the run itself.
+    Error(String),
+}
+
+impl From<eval::Fault> for Halt {
+    fn from(fault: eval::Fault) -> Halt {
+        Halt::Fault(fault)
     }
-    let mut held = Held::new(plan);
-    if held.apply(t, evaluator)
-        && let Err(fault) = settle(&mut held, t, &x, evaluator)
-    {
-        report.end = RunEnd::Fault(fault);
-        return Ok(report);
+}
+
+/// One run's state between its steps: the integrator at `(t, x)`, the held values, the
+/// logging grid, the `stop when` signal at the last accepted instant, and the report so far.
+struct Runner<'r> {
+    evaluator: &'r mut dyn Evaluator,
+    plan: &'r RunPlan,
+    row: &'r mut dyn FnMut(f64, &[f64]) -> std::io::Result<()>,
+    control: Control<'r>,
+    integrator: Integrator,
+    held: Held<'r>,
+    warnings: Warnings<'r>,
+    report: RunReport,
+    /// The state at `t`.
+    x: Vec<f64>,
+    t: f64,
+    /// The logging interval, when rows are not logged at every step.
+    every: Option<f64>,
+    /// The index on the logging grid of the next row.
+    log_index: u64,
+    /// The instant of the last row written.
+    last_logged: f64,
+    /// The `stop when` crossing signal at the last accepted instant.
+    crossing_value: Option<f64>,
+    /// Steps in a row cut within [`NEGLIGIBLE`] of their start.
+    tiny_cuts: u32,
+}
+
+impl Runner<'_> {
+    /// The whole run: the start, then steps to the stop time unless the start or a step ends
+    /// it first.
+    fn run(&mut self) -> Result<RunEnd, Halt> {
+        self.start()?;
+        while self.t < self.plan.stop {
+            if let Some(end) = self.step()? {
+                return Ok(end);
+            }
+        }
+        if self.last_logged < self.t {
+            self.write_row(self.t)?;
+        }
+        Ok(RunEnd::StopTime)
     }
-    warnings.check(t, evaluator.slots(), &mut report);
-    row(t, evaluator.slots()).map_err(io)?;
-    report.rows += 1;
-    let mut log_index: u64 = 1;
-    let every = plan.every.filter(|every| *every > 0.0);
-    let mut crossing_value = plan.stop_when.map(|(slot, _)| evaluator.slots()[slot]);
-    let mut last_logged = t;
-    // Steps in a row cut within `NEGLIGIBLE` of their start.
-    let mut tiny_cuts = 0u32;
-    while t < plan.stop {
-        let next_log = every
-            .map(|every| plan.start + log_index as f64 * every)
+
+    /// Initialize at the start time, apply the held values due there, and log the first row.
+    fn start(&mut self) -> Result<(), Halt> {
+        let (plan, n) = (self.plan, self.evaluator.state_count());
+        self.evaluator.initialize(plan.start)?;
+        self.x = self.evaluator.slots()[..n].to_vec();
+        self.evaluator.evaluate_all(self.t, &self.x)?;
+        if self.held.apply(self.t, self.evaluator) {
+            settle(&mut self.held, self.t, &self.x, self.evaluator)?;
+        }
+        self.warnings
+            .check(self.t, self.evaluator.slots(), &mut self.report);
+        self.write_row(self.t)?;
+        self.crossing_value = plan.stop_when.map(|(slot, _)| self.evaluator.slots()[slot]);
+        Ok(())
+    }
+
+
+    /// One accepted step, to the next log instant, held-value instant or the stop time at
+    /// most: cut at a switching instant, logged, checked for the `stop when` crossing and
+    /// for cancellation. `Some` when the run ends with it.
+    fn step(&mut self) -> Result<Option<RunEnd>, Halt> {
+        let plan = self.plan;
+        let next_log = self
+            .every
+            .map(|every| plan.start + self.log_index as f64 * every)
             .unwrap_or(plan.stop);
         let limit = next_log
             .min(plan.stop)
-            .min(held.next_time().unwrap_or(f64::INFINITY));
-        let t_before = t;
+            .min(self.held.next_time().unwrap_or(f64::INFINITY));
+        let t_before = self.t;
         let mut system = System {
-            evaluator: &mut *evaluator,
+            evaluator: &mut *self.evaluator,
             fault: None,
         };
-        let step = integrator.step(&mut system, &mut t, &mut x, limit);
+        let step = self
+            .integrator
+            .step(&mut system, &mut self.t, &mut self.x, limit);
         let fault = system.fault.take();
         if let Err(error) = step {
-            report.end = RunEnd::Fault(fault.unwrap_or(eval::Fault {
-                time: t,
+            return Err(Halt::Fault(fault.unwrap_or(eval::Fault {
+                time: self.t,
                 message: error.message,
                 origin: None,
-            }));
-            return Ok(report);
+            })));
         }
-        report.steps += 1;
-        normalize_quaternions(plan, &mut x);
+        self.report.steps += 1;
+        normalize_quaternions(plan, &mut self.x);
+        let t = self.t;
         // Every signal only where it is logged or a crossing is watched; else only what
         // could fault (the evaluator's `watch`).
-        let mut on_log = every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
+        let mut on_log =
+            self.every.is_none() || (t - next_log).abs() <= 1e-9 * next_log.abs().max(1.0);
         // (Held values sample the signals at their instants: those steps see every signal.)
-        let evaluated = if on_log || plan.stop_when.is_some() || t >= plan.stop || held.is_due(t) {
-            evaluator.evaluate_all(t, &x)
+        if on_log || plan.stop_when.is_some() || t >= plan.stop || self.held.is_due(t) {
+            self.evaluator.evaluate_all(t, &self.x)?;
         } else {
-            evaluator.watch(t, &x)
-        };
-        if let Err(fault) = evaluated {
-            report.end = RunEnd::Fault(fault);
-            return Ok(report);
+            self.evaluator.watch(t, &self.x)?;
         }
-        // A latch that switched inside the step (docs/design.md §4): end the step at the first
-        // switching instant, located on the dense output, so the latch changes there.
-        let switches = held.switching(evaluator.slots());
-        if !switches.is_empty() {
-            let mut state = vec![0.0; n];
-            let mut first = t;
-            let mut instants = Vec::with_capacity(switches.len());
-            for (index, before, after) in switches {
-                let integrator = &integrator;
-                let evaluator = &mut *evaluator;
-                let held = &held;
-                let mut g = |time: f64| -> Result<f64, Fault> {
-                    integrator.interpolate(time, &mut state);
-                    evaluator
-                        .evaluate_all(time, &state)
-                        .map_err(|fault| Fault::new(fault.message))?;
-                    Ok(held
-                        .switch_function(index, evaluator.slots())
-                        .unwrap_or(after))
-                };
-                let at = locate_crossing(&mut g, t_before, before, t, after, LOCATE_TOLERANCE)
-                    .map_err(|fault| fault.message)?;
-                first = first.min(at);
-                instants.push((index, at));
-            }
-            // Chattering: the same update switching again at once, or too many steps in a
-            // row cut at their start; then the updates switch at the step's end.
-            // (Within twice the location's tolerance a switch is at the start whatever the
-            // step size: with steps below 1e-3 s the relative bound alone never held, and
-            // dopri5 on Coulomb friction cut every step 5e-13 s after its start.)
-            let at_start = (NEGLIGIBLE * (t - t_before)).max(2.0 * LOCATE_TOLERANCE);
-            let tiny = first - t_before <= at_start;
-            let again = instants
-                .iter()
-                .any(|&(index, at)| at == first && held.located_at(index) == t_before);
-            let cut = !(tiny && (again || tiny_cuts >= MAX_TINY_CUTS));
-            tiny_cuts = if cut && tiny { tiny_cuts + 1 } else { 0 };
-            if cut {
-                for &(index, at) in &instants {
-                    if at == first {
-                        held.locate(index);
-                    }
-                }
-            }
-            if cut && first < t {
-                integrator.interpolate(first, &mut x);
-                normalize_quaternions(plan, &mut x);
-                t = first;
-                // The cut step is an accepted step: logged when every step is, not on a
-                // logging grid it now misses.
-                on_log = every.is_none();
-            }
-            // The signals at the step's (new) end, for what follows.
-            if let Err(fault) = evaluator.evaluate_all(t, &x) {
-                report.end = RunEnd::Fault(fault);
-                return Ok(report);
-            }
+        if self.locate_switches(t_before)? {
+            // The cut step is an accepted step: logged when every step is, not on a
+            // logging grid it now misses.
+            on_log = self.every.is_none();
         }
-        if let (Some((slot, rising)), Some(before)) = (plan.stop_when, crossing_value) {
-            let after = evaluator.slots()[slot];
-            let crossed = if rising {
-                before < 0.0 && after >= 0.0
-            } else {
-                before > 0.0 && after <= 0.0
-            };
-            if crossed {
-                let mut state = vec![0.0; n];
-                let event = {
-                    let integrator = &integrator;
-                    let evaluator = &mut *evaluator;
-                    let mut g = |time: f64| -> Result<f64, Fault> {
-                        integrator.interpolate(time, &mut state);
-                        evaluator
-                            .evaluate_all(time, &state)
-                            .map_err(|fault| Fault::new(fault.message))?;
-                        Ok(evaluator.slots()[slot])
-                    };
-                    locate_crossing(&mut g, t_before, before, t, after, LOCATE_TOLERANCE)
-                        .map_err(|fault| fault.message)?
-                };
-                integrator.interpolate(event, &mut x);
-                if let Err(fault) = evaluator.evaluate_all(event, &x) {
-                    report.end = RunEnd::Fault(fault);
-                    return Ok(report);
-                }
-                warnings.check(event, evaluator.slots(), &mut report);
-                row(event, evaluator.slots()).map_err(io)?;
-                report.rows += 1;
-                report.end = RunEnd::Event(event);
-                return Ok(report);
-            }
-            crossing_value = Some(after);
+        if let Some(event) = self.stop_when(t_before)? {
+            return Ok(Some(RunEnd::Event(event)));
         }
-        warnings.check(t, evaluator.slots(), &mut report);
-        if held.apply(t, evaluator) {
+        let t = self.t;
+        self.warnings
+            .check(t, self.evaluator.slots(), &mut self.report);
+        if self.held.apply(t, self.evaluator) {
             // A held value changed: the signals that read it, and the integrator's memory
             // of the derivative, are out of date.
-            if let Err(fault) = settle(&mut held, t, &x, evaluator) {
-                report.end = RunEnd::Fault(fault);
-                return Ok(report);
-            }
-            integrator.reset();
+            settle(&mut self.held, t, &self.x, self.evaluator)?;
+            self.integrator.reset();
             if let Some((slot, _)) = plan.stop_when {
-                crossing_value = evaluator.slots().get(slot).copied();
+                self.crossing_value = self.evaluator.slots().get(slot).copied();
             }
         }
         if on_log {
-            row(t, evaluator.slots()).map_err(io)?;
-            report.rows += 1;
-            last_logged = t;
-            log_index += 1;
+            self.write_row(t)?;
+            self.last_logged = t;
+            self.log_index += 1;
         }
-        if report.steps.is_multiple_of(PROGRESS_EVERY)
-            && let Some(progress) = control.progress
+        if self.report.steps.is_multiple_of(PROGRESS_EVERY)
+            && let Some(progress) = self.control.progress
         {
             progress(t);
         }
-        if control
+        if self
+            .control
             .cancel
             .is_some_and(|cancel| cancel.load(Ordering::Relaxed))
         {
-            if last_logged < t {
-                if let Err(fault) = evaluator.evaluate_all(t, &x) {
-                    report.end = RunEnd::Fault(fault);
-                    return Ok(report);
-                }
-                row(t, evaluator.slots()).map_err(io)?;
-                report.rows += 1;
+            if self.last_logged < t {
+                self.evaluator.evaluate_all(t, &self.x)?;
+                self.write_row(t)?;
             }
-            report.end = RunEnd::Cancelled(t);
-            return Ok(report);
+            return Ok(Some(RunEnd::Cancelled(t)));
         }
+        Ok(None)
     }
-    if last_logged < t {
-        row(t, evaluator.slots()).map_err(io)?;
-        report.rows += 1;
+
+    /// A latch or a mode that switched inside the step from `t_before` (docs/design.md
+    /// §4): end the step at the first switching instant, located on the dense output, so
+    /// that it switches there; unless that would chatter (see the module docs). Afterwards
+    /// the signals are those at the step's (new) end. True when the step was cut.
+    fn locate_switches(&mut self, t_before: f64) -> Result<bool, Halt> {
+        let switches = self.held.switching(self.evaluator.slots());
+        if switches.is_empty() {
+            return Ok(false);
+        }
+        let t = self.t;
+        let mut state = vec![0.0; self.x.len()];
+        let mut first = t;
+        let mut instants = Vec::with_capacity(switches.len());
+        for (index, before, after) in switches {
+            let integrator = &self.integrator;
+            let evaluator = &mut *self.evaluator;
+            let held = &self.held;
+            let mut g = |time: f64| -> Result<f64, Fault> {
+                integrator.interpolate(time, &mut state);
+                evaluator
+                    .evaluate_all(time, &state)
+                    .map_err(|fault| Fault::new(fault.message))?;
+                Ok(held
+                    .switch_function(index, evaluator.slots())
+                    .unwrap_or(after))
+            };
+            let at = locate_crossing(&mut g, t_before, before, t, after, LOCATE_TOLERANCE)
+                .map_err(|fault| Halt::Error(fault.message))?;
+            first = first.min(at);
+            instants.push((index, at));
+        }
+        // Chattering: the same update switching again at once, or too many steps in a
+        // row cut at their start; then the updates switch at the step's end.
+        // (Within twice the location's tolerance a switch is at the start whatever the
+        // step size: with steps below 1e-3 s the relative bound alone never held, and
+        // dopri5 on Coulomb friction cut every step 5e-13 s after its start.)
+        let at_start = (NEGLIGIBLE * (t - t_before)).max(2.0 * LOCATE_TOLERANCE);
+        let tiny = first - t_before <= at_start;
+        let again = instants
+            .iter()
+            .any(|&(index, at)| at == first && self.held.located_at(index) == t_before);
+        let cut = !(tiny && (again || self.tiny_cuts >= MAX_TINY_CUTS));
+        self.tiny_cuts = if cut && tiny { self.tiny_cuts + 1 } else { 0 };
+        if cut {
+            for &(index, at) in &instants {
+                if at == first {
+                    self.held.locate(index);
+                }
+            }
+        }
+        let shortened = cut && first < t;
+        if shortened {
+            self.integrator.interpolate(first, &mut self.x);
+            normalize_quaternions(self.plan, &mut self.x);
+            self.t = first;
+        }
+        // The signals at the step's (new) end, for what follows.
+        self.evaluator.evaluate_all(self.t, &self.x)?;
+        Ok(shortened)
     }
-    Ok(report)
+
+    /// The `stop when` signal crossed zero in its direction during the step from
+    /// `t_before`: locate the instant on the dense output, log the row there and give the
+    /// instant. Otherwise remember the signal at the step's end.
+    fn stop_when(&mut self, t_before: f64) -> Result<Option<f64>, Halt> {
+        let (Some((slot, rising)), Some(before)) = (self.plan.stop_when, self.crossing_value)
+        else {
+            return Ok(None);
+        };
+        let after = self.evaluator.slots()[slot];
+        let crossed = if rising {
+            before < 0.0 && after >= 0.0
+        } else {
+            before > 0.0 && after <= 0.0
+        };
+        if !crossed {
+            self.crossing_value = Some(after);
+            return Ok(None);
+        }
+        let mut state = vec![0.0; self.x.len()];
+        let event = {
+            let integrator = &self.integrator;
+            let evaluator = &mut *self.evaluator;
+            let mut g = |time: f64| -> Result<f64, Fault> {
+                integrator.interpolate(time, &mut state);
+                evaluator
+                    .evaluate_all(time, &state)
+                    .map_err(|fault| Fault::new(fault.message))?;
+                Ok(evaluator.slots()[slot])
+            };
+            locate_crossing(&mut g, t_before, before, self.t, after, LOCATE_TOLERANCE)
+                .map_err(|fault| Halt::Error(fault.message))?
+        };
+        self.integrator.interpolate(event, &mut self.x);
+        self.evaluator.evaluate_all(event, &self.x)?;
+        self.warnings
+            .check(event, self.evaluator.slots(), &mut self.report);
+        self.write_row(event)?;
+        Ok(Some(event))
+    }
+
+    /// Write the evaluator's slots as the row at `t`.
+    fn write_row(&mut self, t: f64) -> Result<(), Halt> {
+        (self.row)(t, self.evaluator.slots())
+            .map_err(|error| Halt::Error(format!("cannot write the output: {error}")))?;
+        self.report.rows += 1;
+        Ok(())
+    }
 }
 
 /// After held values changed at `t`: re-evaluate the signals, renew the modes that read

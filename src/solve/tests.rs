@@ -1,11 +1,10 @@
 //! Tests of the integrators and of event location against analytic solutions, hand-computed
-//! steps and published reference values. All deterministic; none measures time.
+//! steps and published reference values. All deterministic; none measures time. In order:
+//! the test systems and helpers, orders of accuracy, analytic solutions, RK4 exactness and
+//! the fixed-step grid, the stiff Robertson problem, events, faults, step history, tableaux.
 
 use super::events::{Direction, locate_crossing};
 use super::{Fault, Integrator, Method, OdeSystem, StepInfo, check_finite};
-
-// ---------------------------------------------------------------------------------------
-// Test systems
 
 /// y' = -y + sin t; with y(0) = 1, y = 1.5 e^-t + (sin t - cos t)/2.
 struct ForcedDecay;
@@ -158,9 +157,6 @@ impl OdeSystem for TurnsNan {
     }
 }
 
-// ---------------------------------------------------------------------------------------
-// Helpers
-
 /// Integrate from (t0, x0) to `t_final`, passing `t_final` as the only limit.
 fn integrate(
     method: Method,
@@ -212,9 +208,6 @@ fn radau(rtol: f64, atol: f64) -> Method {
         dt0: None,
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Orders of accuracy
 
 #[test]
 fn fixed_step_orders_on_forced_decay() {
@@ -349,9 +342,6 @@ fn dense_outputs_are_exact_for_low_degree_polynomials() {
     }
 }
 
-// ---------------------------------------------------------------------------------------
-// Analytic solutions
-
 #[test]
 fn exponential_decay_to_tight_tolerances() {
     let exact = (-1.0f64).exp();
@@ -425,9 +415,6 @@ fn radau_dense_output_follows_the_solution() {
     eprintln!("radau5 rtol 1e-8: error {error:.3e}, worst dense {worst:.3e}");
     assert!(error < 1e-7 && worst < 1e-7, "error {error}, dense {worst}");
 }
-
-// ---------------------------------------------------------------------------------------
-// RK4 exactness and the fixed-step grid
 
 #[test]
 fn rk4_step_is_bit_for_bit_the_classic_formula() {
@@ -536,9 +523,6 @@ fn fixed_step_stops_at_an_off_grid_limit_and_returns_to_the_grid() {
     assert!((x[0] - 0.5f64.cos()).abs() < 1e-6);
 }
 
-// ---------------------------------------------------------------------------------------
-// Stiff: Robertson
-
 /// Robertson's problem at t = 40, as quoted for Hairer & Wanner's reference solution
 /// (*Solving ODEs II*); `robertson_reference_values` reproduces every quoted digit with
 /// both methods at rtol = 1e-12 (they agree with each other to about 1e-12).
@@ -592,9 +576,6 @@ fn robertson_reference_values() {
         }
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Events
 
 /// Drop from `height`, step with `method` until the height changes sign, locate the
 /// crossing on the dense output; returns the located time.
@@ -712,9 +693,6 @@ fn directions() {
     assert!(!Direction::Either.crosses(1.0, 2.0));
 }
 
-// ---------------------------------------------------------------------------------------
-// Faults
-
 #[test]
 fn a_fault_mid_step_propagates_and_leaves_the_state() {
     for method in [
@@ -830,9 +808,6 @@ fn bad_settings_and_calls_are_faults_not_panics() {
     assert_eq!(fault.to_string(), "boom (state x[3]) at t = 2 s");
 }
 
-// ---------------------------------------------------------------------------------------
-// Step history
-
 #[test]
 fn dormand_prince_reuses_the_last_stage_and_resets() {
     let mut integrator = Integrator::new(dopri(1e-8, 1e-10), 2);
@@ -885,9 +860,6 @@ fn adaptive_steps_never_pass_the_limit() {
         );
     }
 }
-
-// ---------------------------------------------------------------------------------------
-// Tableaux
 
 #[test]
 fn tableau_consistency() {
