@@ -1,6 +1,7 @@
 //! The simulation loop: a compiled model and a run plan in, rows of logged values out.
 //! Major steps end exactly on log instants and on the stop time; a `stop when` crossing is
-//! located on the integrator's dense output.
+//! located on the integrator's dense output; a condition that already holds at the start
+//! stops the run there, after its first row.
 //!
 //! A latch or a mode (an `if` condition of the derivative cone, `elab::modes`) that
 //! switched inside a step ends the step at its located switching instant (the earliest of
@@ -23,7 +24,8 @@ use super::{Fault, Integrator, Method, OdeSystem, locate_crossing};
 pub enum RunEnd {
     /// Reached the stop time.
     StopTime,
-    /// The `stop when` condition became true, at this time.
+    /// The `stop when` condition became true, at this time (the start time when it held
+    /// there already).
     Event(f64),
     /// A run-time fault (time, block path, signal in the message); rows so far are kept.
     Fault(eval::Fault),
@@ -255,6 +257,9 @@ impl Runner<'_> {
     /// it first.
     fn run(&mut self) -> Result<RunEnd, Halt> {
         self.start()?;
+        if self.stopped_at_start() {
+            return Ok(RunEnd::Event(self.t));
+        }
         while self.t < self.plan.stop {
             if let Some(end) = self.step()? {
                 return Ok(end);
@@ -282,6 +287,22 @@ impl Runner<'_> {
         Ok(())
     }
 
+    /// The `stop when` condition already holds at the start, strictly: the crossing signal
+    /// `a - b` is below zero for `<`, `<=` (above for `>`, `>=`). As a Simulink Stop block
+    /// would, the run then stops at once, its t0 row written. A signal exactly on zero has
+    /// not crossed yet (a ball launched from the ground with `stop when h < 0 m` flies).
+    fn stopped_at_start(&self) -> bool {
+        match (self.plan.stop_when, self.crossing_value) {
+            (Some((_, rising)), Some(value)) => {
+                if rising {
+                    value > 0.0
+                } else {
+                    value < 0.0
+                }
+            }
+            _ => false,
+        }
+    }
 
     /// One accepted step, to the next log instant, held-value instant or the stop time at
     /// most: cut at a switching instant, logged, checked for the `stop when` crossing and

@@ -26,5 +26,6 @@ mod stdlib_fcs_sensors;
 mod stdlib_grv;
 mod stdlib_harness;
 mod stdlib_srb;
+mod stop_when;
 mod support;
 mod table;
