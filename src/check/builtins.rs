@@ -1,392 +1,75 @@
-//! Signatures of the built-in functions: shapes and units in, shape and unit out.
+//! The table of the built-in functions: for each, how many arguments it takes and its
+//! signature as shown in help lines and hover. In: a [`Builtin`]. Out: its [`Entry`]. Data
+//! only: the checker (`check::infer`, `call.rs`) interprets it and holds the typing rules;
+//! this file must not know the checker.
 
-use super::infer::BlockChecker;
-use super::types::{MAX_ELEMENTS, Shape, Ty, show_ty};
-use crate::base::{Code, Diagnostic, Span};
 use crate::resolve::Builtin;
-use crate::resolve::hir::Expr;
-use crate::units::{Rational, UnitTerm};
 
-/// The signature of a built-in as shown in help lines.
-pub fn signature(func: Builtin) -> &'static str {
-    use Builtin::*;
-    match func {
-        Pi => "pi: 1",
-        Time => "time: s",
-        Sqrt => "sqrt(x: U^2) -> U",
-        Cbrt => "cbrt(x: U^3) -> U",
-        Exp | Log | Log10 | Sin | Cos | Tan | Sinh | Cosh | Tanh | Asin | Acos | Atan => {
-            "f(x: 1) -> 1 (element-wise on vectors)"
-        }
-        Atan2 => "atan2(y: U, x: U) -> 1",
-        Abs | Floor | Ceil | Round => "f(x: T) -> T (element-wise)",
-        Sign => "sign(x: T<U>) -> T<1>",
-        Min | Max => "f(a: U, b: U, …) -> U",
-        Clamp => "clamp(x: U, lo: U, hi: U) -> U",
-        Hypot => "hypot(a: U, b: U) -> U",
-        Rem | Modulo => "f(a: U, b: U) -> U",
-        Norm => "norm(v: vecN<U>) -> U",
-        Dot => "dot(a: vecN<U>, b: vecN<V>) -> U*V",
-        Cross => "cross(a: vec3<U>, b: vec3<V>) -> vec3<U*V>",
-        Normalize => "normalize(v: vecN<U>) -> vecN<1>",
-        Transpose => "transpose(m: matRxC<U>) -> matCxR<U>",
-        Inv => "inv(m: matN<U>) -> matN<1/U>",
-        Det => "det(m: matN<U>) -> U^N",
-        Trace => "trace(m: matN<U>) -> U",
-        Diag => "diag(v: vecN<U>) -> matN<U>",
-        Eye => "eye(n: constant integer) -> matN<1>",
-        Outer => "outer(a: vecR<U>, b: vecC<V>) -> matRxC<U*V>",
-        Skew => "skew(v: vec3<U>) -> mat3<U>",
-        Qmul => "qmul(a: quat, b: quat) -> quat",
-        Qconj => "qconj(q: quat<U>) -> quat<U>",
-        Qrot => "qrot(q: quat, v: vec3<U>) -> vec3<U>",
-        Dcm => "dcm(q: quat) -> mat3<1>",
-        QuatOf => "quat(c: mat3<1>) -> quat",
-        QuatLit => "quat_xyzw(x: 1, y: 1, z: 1, w: 1) -> quat",
-        Interp => "interp(xs: vecN<U>, ys: vecN<V>, x: U) -> V",
+/// What the table says of one built-in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Entry {
+    /// The signature as shown in help lines: `sqrt(x: U^2) -> U`.
+    pub shown: &'static str,
+    /// The fewest arguments it takes.
+    pub min_args: usize,
+    /// The most arguments it takes; `None` for any number from `min_args` on.
+    pub max_args: Option<usize>,
+}
+
+/// A built-in that takes exactly `count` arguments.
+const fn exactly(shown: &'static str, count: usize) -> Entry {
+    Entry {
+        shown,
+        min_args: count,
+        max_args: Some(count),
     }
 }
 
-/// Type a call of a built-in.
-pub fn call(
-    checker: &mut BlockChecker,
-    func: Builtin,
-    exprs: &[Expr],
-    args: &[(Option<Ty>, Span)],
-    name_span: Span,
-    span: Span,
-) -> Option<Ty> {
+/// The table's entry for a built-in.
+pub fn entry(func: Builtin) -> Entry {
     use Builtin::*;
-    let arity: (usize, usize) = match func {
-        Pi | Time => (0, 0),
-        Atan2 | Hypot | Rem | Modulo | Dot | Cross | Outer | Qmul | Qrot => (2, 2),
-        Min | Max => (2, usize::MAX),
-        Clamp | Interp => (3, 3),
-        QuatLit => (4, 4),
-        _ => (1, 1),
-    };
-    if args.len() < arity.0 || args.len() > arity.1 {
-        let expected = if arity.0 == arity.1 {
-            arity.0.to_string()
-        } else {
-            format!("at least {}", arity.0)
-        };
-        checker.diagnostics.push(
-            Diagnostic::new(
-                Code::ArgumentCount,
-                format!(
-                    "`{}` takes {expected} argument(s), found {}",
-                    func.name(),
-                    args.len()
-                ),
-                span,
-                "wrong number of arguments",
-            )
-            .with_help(signature(func).to_string()),
-        );
-        return None;
-    }
-    let mut types = Vec::with_capacity(args.len());
-    for (ty, _) in args {
-        types.push(ty.clone()?);
-    }
-    let spans: Vec<Span> = args.iter().map(|(_, span)| *span).collect();
-    let one = UnitTerm::ONE;
-    let bad = |checker: &mut BlockChecker, index: usize, want: &str| -> Option<Ty> {
-        let names = checker.namer();
-        let found = show_ty(&types[index], &names);
-        checker.diagnostics.push(
-            Diagnostic::new(
-                Code::TypeMismatch,
-                format!("`{}` expects {want}, found {found}", func.name()),
-                spans[index],
-                format!("this is {found}"),
-            )
-            .with_label(name_span, "in this call")
-            .with_help(signature(func).to_string()),
-        );
-        None
-    };
-    let dimensionless = |checker: &mut BlockChecker, index: usize| -> bool {
-        let ty = &types[index];
-        let unit = checker.solver.resolve(&ty.unit);
-        if unit.is_known().is_some_and(|d| d.is_none()) {
-            return true;
-        }
-        if checker.expect_unit_quiet(&ty.unit, &one) {
-            return true;
-        }
-        let names = checker.namer();
-        let unit_text = super::types::show_unit(&unit, &names);
-        checker.diagnostics.push(
-            Diagnostic::new(Code::DimensionlessRequired, format!("`{}` needs a dimensionless argument, found {unit_text}", func.name()), spans[index], format!("this is in {unit_text}"))
-                .with_label(name_span, "in this call")
-                .with_help("divide by a reference value to make it dimensionless, e.g. `x / (1 m)`; angles in rad or deg are dimensionless already"),
-        );
-        false
-    };
-    let same_unit = |checker: &mut BlockChecker, a: usize, b: usize| -> bool {
-        let (ua, ub) = (types[a].unit.clone(), types[b].unit.clone());
-        checker.expect_operand_unit(&ub, spans[b], &ua, spans[a], &format!("`{}`", func.name()))
-    };
-    let pow = |unit: &UnitTerm, num: i64, den: i64| {
-        Rational::new(num, den).and_then(|r| unit.checked_pow(r))
-    };
     match func {
-        Pi => Some(Ty::number()),
-        Time => Some(Ty::scalar(UnitTerm::known(crate::units::Dimension::TIME))),
-        Sqrt | Cbrt => {
-            if !types[0].shape.is_numeric() || types[0].shape == Shape::Quat {
-                return bad(checker, 0, "a number, vector or matrix");
-            }
-            let unit = pow(&types[0].unit, 1, if func == Sqrt { 2 } else { 3 })?;
-            Some(types[0].with_unit(unit))
-        }
+        Pi => exactly("pi: 1", 0),
+        Time => exactly("time: s", 0),
+        Sqrt => exactly("sqrt(x: U^2) -> U", 1),
+        Cbrt => exactly("cbrt(x: U^3) -> U", 1),
         Exp | Log | Log10 | Sin | Cos | Tan | Sinh | Cosh | Tanh | Asin | Acos | Atan => {
-            if !matches!(
-                types[0].shape,
-                Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)
-            ) {
-                return bad(checker, 0, "a number");
-            }
-            dimensionless(checker, 0);
-            Some(types[0].with_unit(UnitTerm::ONE))
+            exactly("f(x: 1) -> 1 (element-wise on vectors)", 1)
         }
-        Atan2 => {
-            if types[0].shape != Shape::Scalar {
-                return bad(checker, 0, "a scalar");
-            }
-            if types[1].shape != Shape::Scalar {
-                return bad(checker, 1, "a scalar");
-            }
-            same_unit(checker, 0, 1);
-            Some(Ty::number())
-        }
-        Abs | Floor | Ceil | Round => {
-            if !matches!(
-                types[0].shape,
-                Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)
-            ) {
-                return bad(checker, 0, "a number, vector or matrix");
-            }
-            Some(types[0].clone())
-        }
-        Sign => {
-            if !matches!(
-                types[0].shape,
-                Shape::Scalar | Shape::Vector(_) | Shape::Matrix(..)
-            ) {
-                return bad(checker, 0, "a number, vector or matrix");
-            }
-            Some(types[0].with_unit(UnitTerm::ONE))
-        }
-        Min | Max | Clamp | Hypot | Rem | Modulo => {
-            if let Some(index) = types.iter().position(|ty| ty.shape != Shape::Scalar) {
-                return bad(checker, index, "scalars");
-            }
-            for index in 1..types.len() {
-                same_unit(checker, 0, index);
-            }
-            Some(types[0].clone())
-        }
-        Norm | Normalize => match types[0].shape {
-            Shape::Vector(_) | Shape::Quat => {
-                if func == Norm {
-                    Some(Ty::scalar(types[0].unit.clone()))
-                } else {
-                    Some(types[0].with_unit(UnitTerm::ONE))
-                }
-            }
-            _ => bad(checker, 0, "a vector"),
+        Atan2 => exactly("atan2(y: U, x: U) -> 1", 2),
+        Abs | Floor | Ceil | Round => exactly("f(x: T) -> T (element-wise)", 1),
+        Sign => exactly("sign(x: T<U>) -> T<1>", 1),
+        Min | Max => Entry {
+            shown: "f(a: U, b: U, …) -> U",
+            min_args: 2,
+            max_args: None,
         },
-        Dot => match (types[0].shape, types[1].shape) {
-            (Shape::Vector(a), Shape::Vector(b)) if a == b => {
-                Some(Ty::scalar(types[0].unit.checked_mul(&types[1].unit)?))
-            }
-            (Shape::Vector(_), _) => bad(checker, 1, "a vector of the same length"),
-            _ => bad(checker, 0, "a vector"),
-        },
-        Cross => match (types[0].shape, types[1].shape) {
-            (Shape::Vector(3), Shape::Vector(3)) => Some(Ty {
-                shape: Shape::Vector(3),
-                unit: types[0].unit.checked_mul(&types[1].unit)?,
-            }),
-            (Shape::Vector(3), _) => bad(checker, 1, "a vec3"),
-            _ => bad(checker, 0, "a vec3"),
-        },
-        Outer => match (types[0].shape, types[1].shape) {
-            (Shape::Vector(r), Shape::Vector(c)) if u64::from(r) * u64::from(c) <= MAX_ELEMENTS => {
-                Some(Ty {
-                    shape: Shape::Matrix(r, c),
-                    unit: types[0].unit.checked_mul(&types[1].unit)?,
-                })
-            }
-            (Shape::Vector(_), _) => bad(checker, 1, "a vector"),
-            _ => bad(checker, 0, "a vector"),
-        },
-        Transpose => match types[0].shape {
-            Shape::Matrix(r, c) => Some(types[0].with_unit(types[0].unit.clone())).map(|ty| Ty {
-                shape: Shape::Matrix(c, r),
-                ..ty
-            }),
-            _ => bad(checker, 0, "a matrix"),
-        },
-        Inv => match types[0].shape {
-            Shape::Matrix(r, c) if r == c => Some(types[0].with_unit(pow(&types[0].unit, -1, 1)?)),
-            _ => bad(checker, 0, "a square matrix"),
-        },
-        Det => match types[0].shape {
-            Shape::Matrix(r, c) if r == c => {
-                Some(Ty::scalar(pow(&types[0].unit, i64::from(r), 1)?))
-            }
-            _ => bad(checker, 0, "a square matrix"),
-        },
-        Trace => match types[0].shape {
-            Shape::Matrix(r, c) if r == c => Some(Ty::scalar(types[0].unit.clone())),
-            _ => bad(checker, 0, "a square matrix"),
-        },
-        Diag => match types[0].shape {
-            Shape::Vector(n) if u64::from(n) * u64::from(n) <= MAX_ELEMENTS => Some(Ty {
-                shape: Shape::Matrix(n, n),
-                unit: types[0].unit.clone(),
-            }),
-            _ => bad(checker, 0, "a vector"),
-        },
-        Eye => {
-            if types[0].shape != Shape::Scalar {
-                return bad(checker, 0, "a constant integer");
-            }
-            let value = exprs
-                .first()
-                .and_then(|expr| checker.const_value(expr))
-                .and_then(|value| value.scalar());
-            match value {
-                Some(n) if n.fract() == 0.0 && n >= 1.0 && n * n <= MAX_ELEMENTS as f64 => {
-                    Some(Ty {
-                        shape: Shape::Matrix(n as u32, n as u32),
-                        unit: UnitTerm::ONE,
-                    })
-                }
-                _ => {
-                    checker.diagnostics.push(
-                        Diagnostic::new(
-                            if value.is_some() {
-                                Code::InvalidArgument
-                            } else {
-                                Code::NotConstant
-                            },
-                            "`eye` needs a constant whole size",
-                            spans[0],
-                            if value.is_some() {
-                                "not a whole size"
-                            } else {
-                                "not a constant size"
-                            },
-                        )
-                        .with_help(format!(
-                            "write `eye(3)`; sizes go up to {}",
-                            (MAX_ELEMENTS as f64).sqrt()
-                        )),
-                    );
-                    None
-                }
-            }
-        }
-        Skew => match types[0].shape {
-            Shape::Vector(3) => Some(Ty {
-                shape: Shape::Matrix(3, 3),
-                unit: types[0].unit.clone(),
-            }),
-            _ => bad(checker, 0, "a vec3"),
-        },
-        Qmul => {
-            if let Some(index) = types.iter().position(|ty| ty.shape != Shape::Quat) {
-                return bad(checker, index, "a quaternion");
-            }
-            for index in [0, 1] {
-                dimensionless(checker, index);
-            }
-            Some(Ty {
-                shape: Shape::Quat,
-                unit: UnitTerm::ONE,
-            })
-        }
-        Qconj => match types[0].shape {
-            Shape::Quat => Some(types[0].clone()),
-            _ => bad(checker, 0, "a quaternion"),
-        },
-        Qrot => {
-            if types[0].shape != Shape::Quat {
-                return bad(checker, 0, "a quaternion");
-            }
-            dimensionless(checker, 0);
-            if types[1].shape != Shape::Vector(3) {
-                return bad(checker, 1, "a vec3");
-            }
-            Some(types[1].clone())
-        }
-        Dcm => {
-            if types[0].shape != Shape::Quat {
-                return bad(checker, 0, "a quaternion");
-            }
-            dimensionless(checker, 0);
-            Some(Ty {
-                shape: Shape::Matrix(3, 3),
-                unit: UnitTerm::ONE,
-            })
-        }
-        QuatOf => {
-            if types[0].shape != Shape::Matrix(3, 3) {
-                return bad(checker, 0, "a mat3");
-            }
-            dimensionless(checker, 0);
-            Some(Ty {
-                shape: Shape::Quat,
-                unit: UnitTerm::ONE,
-            })
-        }
-        QuatLit => {
-            if let Some(index) = types.iter().position(|ty| ty.shape != Shape::Scalar) {
-                return bad(checker, index, "scalars");
-            }
-            for index in 1..4 {
-                same_unit(checker, 0, index);
-            }
-            Some(Ty {
-                shape: Shape::Quat,
-                unit: types[0].unit.clone(),
-            })
-        }
-        Interp => {
-            let (xs, ys) = (types[0].shape, types[1].shape);
-            match (xs, ys) {
-                (Shape::Vector(a), Shape::Vector(b)) if a == b && a >= 2 => {}
-                (Shape::Vector(a), _) if a >= 2 => {
-                    return bad(checker, 1, &format!("a vec{a} of table values"));
-                }
-                _ => return bad(checker, 0, "a vector of at least two breakpoints"),
-            }
-            if types[2].shape != Shape::Scalar {
-                return bad(checker, 2, "a scalar");
-            }
-            same_unit(checker, 0, 2);
-            // The one breakpoint check (`resolve::breakpoints`); breakpoints that depend on
-            // params are checked per instance at elaboration.
-            if let Some(Some(super::consteval::Value::Vector(breakpoints))) =
-                exprs.first().map(|expr| checker.const_value(expr))
-                && let Some(fault) = crate::resolve::breakpoints::unordered(&breakpoints)
-            {
-                let diagnostic = crate::resolve::breakpoints::diagnostic(
-                    checker.program,
-                    &fault,
-                    breakpoints.len(),
-                    spans[0],
-                    (name_span, "in this call"),
-                    &[],
-                );
-                checker.diagnostics.push(diagnostic);
-            }
-            Some(Ty::scalar(types[1].unit.clone()))
-        }
+        Clamp => exactly("clamp(x: U, lo: U, hi: U) -> U", 3),
+        Hypot => exactly("hypot(a: U, b: U) -> U", 2),
+        Rem | Modulo => exactly("f(a: U, b: U) -> U", 2),
+        Norm => exactly("norm(v: vecN<U>) -> U", 1),
+        Dot => exactly("dot(a: vecN<U>, b: vecN<V>) -> U*V", 2),
+        Cross => exactly("cross(a: vec3<U>, b: vec3<V>) -> vec3<U*V>", 2),
+        Normalize => exactly("normalize(v: vecN<U>) -> vecN<1>", 1),
+        Transpose => exactly("transpose(m: matRxC<U>) -> matCxR<U>", 1),
+        Inv => exactly("inv(m: matN<U>) -> matN<1/U>", 1),
+        Det => exactly("det(m: matN<U>) -> U^N", 1),
+        Trace => exactly("trace(m: matN<U>) -> U", 1),
+        Diag => exactly("diag(v: vecN<U>) -> matN<U>", 1),
+        Eye => exactly("eye(n: constant integer) -> matN<1>", 1),
+        Outer => exactly("outer(a: vecR<U>, b: vecC<V>) -> matRxC<U*V>", 2),
+        Skew => exactly("skew(v: vec3<U>) -> mat3<U>", 1),
+        Qmul => exactly("qmul(a: quat, b: quat) -> quat", 2),
+        Qconj => exactly("qconj(q: quat<U>) -> quat<U>", 1),
+        Qrot => exactly("qrot(q: quat, v: vec3<U>) -> vec3<U>", 2),
+        Dcm => exactly("dcm(q: quat) -> mat3<1>", 1),
+        QuatOf => exactly("quat(c: mat3<1>) -> quat", 1),
+        QuatLit => exactly("quat_xyzw(x: 1, y: 1, z: 1, w: 1) -> quat", 4),
+        Interp => exactly("interp(xs: vecN<U>, ys: vecN<V>, x: U) -> V", 3),
     }
+}
+
+/// The signature of a built-in as shown in help lines.
+pub fn signature(func: Builtin) -> &'static str {
+    entry(func).shown
 }

@@ -2,8 +2,8 @@
 //! and arithmetic over them. Used for exponents, indices, array sizes and study settings.
 
 use crate::resolve::Builtin;
-use crate::resolve::hir::{BlockId, Expr, ExprKind, LocalId, LocalKind, Program};
-use crate::syntax::ast::{BinOp, UnaryOp};
+use crate::resolve::hir;
+use crate::syntax::ast;
 
 use super::types::read_unit;
 
@@ -32,9 +32,9 @@ impl Value {
 #[derive(Clone, Copy)]
 pub struct ConstEnv<'e> {
     /// The program (constants).
-    pub program: &'e Program,
+    pub program: &'e hir::Program,
     /// The block whose params and loop variables are in scope.
-    pub block: Option<BlockId>,
+    pub block: Option<hir::BlockId>,
     /// Known values of the block's locals (params, loop variables), by local index.
     pub locals: Option<&'e [Option<Value>]>,
 }
@@ -43,24 +43,24 @@ const MAX_DEPTH: usize = 64;
 
 /// Fold an expression; `None` when it is not constant in this environment (or is invalid,
 /// which the type checker reports).
-pub fn eval(expr: &Expr, env: ConstEnv) -> Option<Value> {
+pub fn eval(expr: &hir::Expr, env: ConstEnv) -> Option<Value> {
     // Fuel bounds the work: constants that use each other twice per level would
     // otherwise cost exponential time.
     let mut fuel: u64 = 1_000_000;
     eval_at(expr, env, 0, &mut fuel)
 }
 
-fn eval_at(expr: &Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<Value> {
+fn eval_at(expr: &hir::Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<Value> {
     *fuel = fuel.checked_sub(1)?;
     if depth > MAX_DEPTH {
         return None;
     }
-    let mut recurse = |expr: &Expr| eval_at(expr, env, depth + 1, &mut *fuel);
+    let mut recurse = |expr: &hir::Expr| eval_at(expr, env, depth + 1, &mut *fuel);
     match &expr.kind {
-        ExprKind::Number { value, .. } => Some(Value::Scalar(*value)),
-        ExprKind::Bool(value) => Some(Value::Bool(*value)),
-        ExprKind::BuiltinConst(Builtin::Pi) => Some(Value::Scalar(std::f64::consts::PI)),
-        ExprKind::Const(id) => {
+        hir::ExprKind::Number { value, .. } => Some(Value::Scalar(*value)),
+        hir::ExprKind::Bool(value) => Some(Value::Bool(*value)),
+        hir::ExprKind::BuiltinConst(Builtin::Pi) => Some(Value::Scalar(std::f64::consts::PI)),
+        hir::ExprKind::Const(id) => {
             let constant = env.program.consts.get(id.index())?;
             eval_at(
                 &constant.value,
@@ -73,8 +73,8 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<V
                 fuel,
             )
         }
-        ExprKind::Local(id) => local_value(*id, env),
-        ExprKind::WithUnit { value, unit } => {
+        hir::ExprKind::Local(id) => local_value(*id, env),
+        hir::ExprKind::WithUnit { value, unit } => {
             let mut sink = Vec::new();
             let params = env
                 .block
@@ -89,17 +89,20 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<V
                 Value::Bool(_) => None,
             }
         }
-        ExprKind::Unary { op, operand } => match (op, recurse(operand)?) {
-            (UnaryOp::Neg, Value::Scalar(value)) => Some(Value::Scalar(-value)),
-            (UnaryOp::Neg, Value::Vector(values)) => {
+        hir::ExprKind::Unary { op, operand } => match (op, recurse(operand)?) {
+            (ast::UnaryOp::Neg, Value::Scalar(value)) => Some(Value::Scalar(-value)),
+            (ast::UnaryOp::Neg, Value::Vector(values)) => {
                 Some(Value::Vector(values.into_iter().map(|v| -v).collect()))
             }
-            (UnaryOp::Plus, value) => Some(value),
-            (UnaryOp::Not, Value::Bool(value)) => Some(Value::Bool(!value)),
+            (ast::UnaryOp::Plus, value) => Some(value),
+            (ast::UnaryOp::Not, Value::Bool(value)) => Some(Value::Bool(!value)),
             _ => None,
         },
-        ExprKind::Chain { first, rest } => {
-            if rest.first().is_some_and(|(op, _, _)| *op == BinOp::Pow) {
+        hir::ExprKind::Chain { first, rest } => {
+            if rest
+                .first()
+                .is_some_and(|(op, _, _)| *op == ast::BinOp::Pow)
+            {
                 // Right-associative: fold from the end.
                 let mut operands = vec![recurse(first)?.scalar()?];
                 for (_, _, operand) in rest {
@@ -118,19 +121,19 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<V
             }
             Some(value)
         }
-        ExprKind::Compare { op, lhs, rhs } => {
+        hir::ExprKind::Compare { op, lhs, rhs } => {
             let (lhs, rhs) = (recurse(lhs)?.scalar()?, recurse(rhs)?.scalar()?);
             Some(Value::Bool(match op {
-                BinOp::Eq => lhs == rhs,
-                BinOp::Ne => lhs != rhs,
-                BinOp::Lt => lhs < rhs,
-                BinOp::Le => lhs <= rhs,
-                BinOp::Gt => lhs > rhs,
-                BinOp::Ge => lhs >= rhs,
+                ast::BinOp::Eq => lhs == rhs,
+                ast::BinOp::Ne => lhs != rhs,
+                ast::BinOp::Lt => lhs < rhs,
+                ast::BinOp::Le => lhs <= rhs,
+                ast::BinOp::Gt => lhs > rhs,
+                ast::BinOp::Ge => lhs >= rhs,
                 _ => return None,
             }))
         }
-        ExprKind::If {
+        hir::ExprKind::If {
             cond,
             then,
             otherwise,
@@ -139,14 +142,14 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<V
             Value::Bool(false) => recurse(otherwise),
             _ => None,
         },
-        ExprKind::Vector(elements) => {
+        hir::ExprKind::Vector(elements) => {
             let mut values = Vec::with_capacity(elements.len());
             for element in elements {
                 values.push(recurse(element)?.scalar()?);
             }
             Some(Value::Vector(values))
         }
-        ExprKind::Call { func, args, .. } => {
+        hir::ExprKind::Call { func, args, .. } => {
             let mut values = Vec::with_capacity(args.len());
             for arg in args {
                 values.push(recurse(arg)?.scalar()?);
@@ -157,44 +160,45 @@ fn eval_at(expr: &Expr, env: ConstEnv, depth: usize, fuel: &mut u64) -> Option<V
     }
 }
 
-fn local_value(id: LocalId, env: ConstEnv) -> Option<Value> {
+fn local_value(id: hir::LocalId, env: ConstEnv) -> Option<Value> {
     let block = env.program.block(env.block?);
     let local = block.locals.get(id.index())?;
-    if !matches!(local.kind, LocalKind::Param | LocalKind::LoopVar) {
+    if !matches!(local.kind, hir::LocalKind::Param | hir::LocalKind::LoopVar) {
         return None;
     }
     env.locals?.get(id.index())?.clone()
 }
 
-fn binary(op: BinOp, lhs: Value, rhs: Value) -> Option<Value> {
+fn binary(op: ast::BinOp, lhs: Value, rhs: Value) -> Option<Value> {
     let apply = |a: f64, b: f64| -> Option<f64> {
         Some(match op {
-            BinOp::Add => a + b,
-            BinOp::Sub => a - b,
-            BinOp::Mul => a * b,
-            BinOp::Div => a / b,
+            ast::BinOp::Add => a + b,
+            ast::BinOp::Sub => a - b,
+            ast::BinOp::Mul => a * b,
+            ast::BinOp::Div => a / b,
             _ => return None,
         })
     };
     match (lhs, rhs) {
         (Value::Scalar(a), Value::Scalar(b)) => apply(a, b).map(Value::Scalar),
         (Value::Bool(a), Value::Bool(b)) => match op {
-            BinOp::And => Some(Value::Bool(a && b)),
-            BinOp::Or => Some(Value::Bool(a || b)),
+            ast::BinOp::And => Some(Value::Bool(a && b)),
+            ast::BinOp::Or => Some(Value::Bool(a || b)),
             _ => None,
         },
-        (Value::Vector(a), Value::Scalar(b)) if matches!(op, BinOp::Mul | BinOp::Div) => a
-            .into_iter()
-            .map(|a| apply(a, b))
-            .collect::<Option<Vec<_>>>()
-            .map(Value::Vector),
-        (Value::Scalar(a), Value::Vector(b)) if op == BinOp::Mul => b
+        (Value::Vector(a), Value::Scalar(b)) if matches!(op, ast::BinOp::Mul | ast::BinOp::Div) => {
+            a.into_iter()
+                .map(|a| apply(a, b))
+                .collect::<Option<Vec<_>>>()
+                .map(Value::Vector)
+        }
+        (Value::Scalar(a), Value::Vector(b)) if op == ast::BinOp::Mul => b
             .into_iter()
             .map(|b| apply(a, b))
             .collect::<Option<Vec<_>>>()
             .map(Value::Vector),
         (Value::Vector(a), Value::Vector(b))
-            if a.len() == b.len() && matches!(op, BinOp::Add | BinOp::Sub) =>
+            if a.len() == b.len() && matches!(op, ast::BinOp::Add | ast::BinOp::Sub) =>
         {
             a.into_iter()
                 .zip(b)
@@ -251,8 +255,8 @@ pub fn rational_of(value: f64) -> Option<(i64, i64)> {
 /// The number of elements of an instance array, when its iterator is constant without
 /// knowing params (a literal range or vector); `None` when it depends on params.
 pub fn array_length(
-    program: &Program,
-    block: BlockId,
+    program: &hir::Program,
+    block: hir::BlockId,
     array: &crate::resolve::hir::ArraySpec,
 ) -> Option<u64> {
     let env = ConstEnv {
@@ -261,7 +265,7 @@ pub fn array_length(
         locals: None,
     };
     match &array.iter.kind {
-        ExprKind::Range { lo, hi } => {
+        hir::ExprKind::Range { lo, hi } => {
             let (lo, hi) = (eval(lo, env)?.scalar()?, eval(hi, env)?.scalar()?);
             if lo.fract() != 0.0 || hi.fract() != 0.0 || !lo.is_finite() || !hi.is_finite() {
                 return None;
@@ -280,7 +284,11 @@ pub fn array_length(
 }
 
 /// A constant whole index (1-based as written), if the expression folds to one.
-pub fn whole_index(program: &Program, block: Option<BlockId>, expr: &Expr) -> Option<f64> {
+pub fn whole_index(
+    program: &hir::Program,
+    block: Option<hir::BlockId>,
+    expr: &hir::Expr,
+) -> Option<f64> {
     eval(
         expr,
         ConstEnv {

@@ -11,19 +11,19 @@ use std::collections::HashMap;
 use super::constant::reads;
 use super::consteval::{array_length, whole_index};
 use crate::base::{Code, Diagnostic, Span};
-use crate::resolve::hir::*;
+use crate::resolve::hir;
 
 /// For each block, for each local (by index): the inputs an output depends on directly.
-pub type Feedthrough = Vec<Vec<Vec<LocalId>>>;
+pub type Feedthrough = Vec<Vec<Vec<hir::LocalId>>>;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Node {
-    Local(LocalId),
+    Local(hir::LocalId),
     /// An input of a child: instance, element (1-based in an array of known length, 0
     /// otherwise), port.
-    ChildIn(InstanceId, u32, LocalId),
+    ChildIn(hir::InstanceId, u32, hir::LocalId),
     /// An output of a child, likewise.
-    ChildOut(InstanceId, u32, LocalId),
+    ChildOut(hir::InstanceId, u32, hir::LocalId),
 }
 
 struct Graph {
@@ -52,7 +52,7 @@ impl Graph {
 
 /// Summaries of every block and L001 for every loop.
 pub fn check_loops(
-    program: &Program,
+    program: &hir::Program,
     in_cycle: &[bool],
     diagnostics: &mut Vec<Diagnostic>,
 ) -> Feedthrough {
@@ -70,7 +70,8 @@ pub fn check_loops(
                 continue;
             }
             if expanded {
-                let summary = summarize(program, BlockId(block as u32), &summaries, diagnostics);
+                let summary =
+                    summarize(program, hir::BlockId(block as u32), &summaries, diagnostics);
                 summaries[block] = summary;
                 done[block] = true;
                 continue;
@@ -89,20 +90,20 @@ pub fn check_loops(
 }
 
 fn summarize(
-    program: &Program,
-    id: BlockId,
+    program: &hir::Program,
+    id: hir::BlockId,
     summaries: &Feedthrough,
     diagnostics: &mut Vec<Diagnostic>,
-) -> Vec<Vec<LocalId>> {
+) -> Vec<Vec<hir::LocalId>> {
     let block = program.block(id);
     let mut result = vec![Vec::new(); block.locals.len()];
     if block.native {
-        let inputs: Vec<LocalId> = block
-            .locals_of(LocalKind::Input)
+        let inputs: Vec<hir::LocalId> = block
+            .locals_of(hir::LocalKind::Input)
             .map(|(local, _)| local)
             .collect();
         for (index, local) in block.locals.iter().enumerate() {
-            if local.kind == LocalKind::Output {
+            if local.kind == hir::LocalKind::Output {
                 result[index] = local.feedthrough.clone().unwrap_or_else(|| inputs.clone());
             }
         }
@@ -118,10 +119,10 @@ fn summarize(
         }
     }
     for (index, local) in block.locals.iter().enumerate() {
-        if local.kind != LocalKind::Output {
+        if local.kind != hir::LocalKind::Output {
             continue;
         }
-        let Some(&start) = graph.index.get(&Node::Local(LocalId(index as u32))) else {
+        let Some(&start) = graph.index.get(&Node::Local(hir::LocalId(index as u32))) else {
             continue;
         };
         let mut seen = vec![false; graph.nodes.len()];
@@ -130,7 +131,7 @@ fn summarize(
         let mut inputs = Vec::new();
         while let Some(node) = stack.pop() {
             if let Node::Local(local_id) = graph.nodes[node]
-                && block.local(local_id).kind == LocalKind::Input
+                && block.local(local_id).kind == hir::LocalKind::Input
             {
                 inputs.push(local_id);
             }
@@ -147,7 +148,7 @@ fn summarize(
     result
 }
 
-fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
+fn build(program: &hir::Program, id: hir::BlockId, summaries: &Feedthrough) -> Graph {
     let block = program.block(id);
     let mut graph = Graph {
         nodes: Vec::new(),
@@ -167,7 +168,7 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
                 .filter(|n| *n <= 10_000)
         })
         .collect();
-    let element = |instance: InstanceId, index: Option<&Expr>| -> u32 {
+    let element = |instance: hir::InstanceId, index: Option<&hir::Expr>| -> u32 {
         let (Some(Some(length)), Some(index)) = (lengths.get(instance.index()), index) else {
             return 0;
         };
@@ -176,19 +177,21 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
             _ => 0,
         }
     };
-    let elements = |instance: InstanceId| -> Vec<u32> {
+    let elements = |instance: hir::InstanceId| -> Vec<u32> {
         match lengths.get(instance.index()) {
             Some(Some(length)) => (1..=*length as u32).collect(),
             _ => vec![0],
         }
     };
-    let source = |expr: &Expr| -> Option<Node> {
+    let source = |expr: &hir::Expr| -> Option<Node> {
         match &expr.kind {
-            ExprKind::Local(local) => match block.local(*local).kind {
-                LocalKind::Input | LocalKind::Let | LocalKind::Output => Some(Node::Local(*local)),
+            hir::ExprKind::Local(local) => match block.local(*local).kind {
+                hir::LocalKind::Input | hir::LocalKind::Let | hir::LocalKind::Output => {
+                    Some(Node::Local(*local))
+                }
                 _ => None,
             },
-            ExprKind::InstancePort {
+            hir::ExprKind::InstancePort {
                 instance,
                 index,
                 port,
@@ -200,7 +203,7 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
             _ => None,
         }
     };
-    let add_reads = |graph: &mut Graph, value: &Expr, to: Node| {
+    let add_reads = |graph: &mut Graph, value: &hir::Expr, to: Node| {
         let mut found = Vec::new();
         reads(value, |read| {
             if let Some(from) = source(read) {
@@ -213,34 +216,34 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
         }
     };
     for (index, local) in block.locals.iter().enumerate() {
-        if local.kind == LocalKind::Let
+        if local.kind == hir::LocalKind::Let
             && let Some(value) = &local.value
         {
-            add_reads(&mut graph, value, Node::Local(LocalId(index as u32)));
+            add_reads(&mut graph, value, Node::Local(hir::LocalId(index as u32)));
         }
     }
     for equation in &block.equations {
         let to = match &equation.target {
-            Target::Output(local) => Node::Local(*local),
-            Target::InstanceInput {
+            hir::Target::Output(local) => Node::Local(*local),
+            hir::Target::InstanceInput {
                 instance,
                 index,
                 port,
                 ..
             } => Node::ChildIn(*instance, element(*instance, index.as_deref()), *port),
             // A warning's condition is read at accepted steps only, and feeds nothing.
-            Target::Der(_) | Target::Warn(_) => continue,
+            hir::Target::Der(_) | hir::Target::Warn(_) => continue,
         };
         add_reads(&mut graph, &equation.value, to);
     }
     for (index, instance) in block.instances.iter().enumerate() {
-        let instance_id = InstanceId(index as u32);
+        let instance_id = hir::InstanceId(index as u32);
         let Some(child) = instance.block else {
             continue;
         };
         for arg in &instance.args {
             let Some(target) = arg.target else { continue };
-            if program.block(child).local(target).kind == LocalKind::Input {
+            if program.block(child).local(target).kind == hir::LocalKind::Input {
                 for element in elements(instance_id) {
                     add_reads(
                         &mut graph,
@@ -258,7 +261,7 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
                 for input in inputs {
                     graph.edge(
                         Node::ChildIn(instance_id, element, *input),
-                        Node::ChildOut(instance_id, element, LocalId(output as u32)),
+                        Node::ChildOut(instance_id, element, hir::LocalId(output as u32)),
                         instance.span,
                     );
                 }
@@ -268,7 +271,7 @@ fn build(program: &Program, id: BlockId, summaries: &Feedthrough) -> Graph {
     graph
 }
 
-fn node_name(program: &Program, block: &Block, node: Node) -> String {
+fn node_name(program: &hir::Program, block: &hir::Block, node: Node) -> String {
     match node {
         Node::Local(local) => block.local(local).name.name.clone(),
         Node::ChildIn(instance, element, port) | Node::ChildOut(instance, element, port) => {
@@ -289,8 +292,8 @@ fn node_name(program: &Program, block: &Block, node: Node) -> String {
 /// Tarjan's strongly connected components, iteratively; each cyclic component is reported
 /// once, as one concrete cycle through it.
 fn report_cycles(
-    program: &Program,
-    block: &Block,
+    program: &hir::Program,
+    block: &hir::Block,
     graph: &Graph,
     diagnostics: &mut Vec<Diagnostic>,
 ) {
@@ -363,8 +366,8 @@ pub(super) fn cyclic_components(successors: &[Vec<usize>]) -> Vec<Vec<usize>> {
 }
 
 fn report_cycle(
-    program: &Program,
-    block: &Block,
+    program: &hir::Program,
+    block: &hir::Block,
     graph: &Graph,
     component: &[usize],
     diagnostics: &mut Vec<Diagnostic>,

@@ -7,6 +7,7 @@
 pub mod builtins;
 mod constant;
 pub mod consteval;
+mod graph;
 pub mod infer;
 pub mod loops;
 pub mod sized_ports;
@@ -15,6 +16,7 @@ mod study;
 pub mod types;
 
 pub use builtins::signature as builtin_signature;
+pub use graph::dependency_order;
 pub use structure::{MAX_DEPTH, MAX_INSTANCES};
 
 use crate::base::Diagnostic;
@@ -43,9 +45,11 @@ pub fn check(program: &hir::Program) -> Checked {
     for index in const_order {
         if !consts_on_cycles[index] {
             const_types[index] = check_const(
-                program,
-                &signatures,
-                &const_types,
+                infer::Context {
+                    program,
+                    signatures: &signatures,
+                    const_types: &const_types,
+                },
                 &program.consts[index],
                 &mut diagnostics,
             );
@@ -54,9 +58,11 @@ pub fn check(program: &hir::Program) -> Checked {
     let mut block_types = Vec::with_capacity(program.blocks.len());
     for index in 0..program.blocks.len() {
         let checker = infer::BlockChecker::new(
-            program,
-            &signatures,
-            &const_types,
+            infer::Context {
+                program,
+                signatures: &signatures,
+                const_types: &const_types,
+            },
             Some(hir::BlockId(index as u32)),
             &mut diagnostics,
         );
@@ -70,9 +76,11 @@ pub fn check(program: &hir::Program) -> Checked {
     structure::check_instance_trees(program, &in_cycle, &mut diagnostics);
     for study in &program.studies {
         study::check_study(
-            program,
-            &signatures,
-            &const_types,
+            infer::Context {
+                program,
+                signatures: &signatures,
+                const_types: &const_types,
+            },
             &block_types,
             study,
             &mut diagnostics,
@@ -88,13 +96,11 @@ pub fn check(program: &hir::Program) -> Checked {
 
 /// Check one constant; returns its type (declared, else inferred).
 fn check_const(
-    program: &hir::Program,
-    signatures: &[infer::Signature],
-    const_types: &[Option<types::Ty>],
+    cx: infer::Context,
     constant: &hir::Const,
     diagnostics: &mut Vec<Diagnostic>,
 ) -> Option<types::Ty> {
-    let mut checker = infer::BlockChecker::new(program, signatures, const_types, None, diagnostics);
+    let mut checker = infer::BlockChecker::new(cx, None, diagnostics);
     let found = checker.infer(&constant.value);
     let result = found.clone();
     if let (Some(found), Some(ty)) = (found, &constant.ty) {
@@ -105,7 +111,7 @@ fn check_const(
                 constant.value.span,
                 &declared,
                 Some(constant.name.span),
-                &format!("constant `{}`", constant.name.name),
+                infer::Situation::Constant(&constant.name.name),
             );
         }
         checker.diagnostics.extend(sink);
@@ -232,30 +238,4 @@ fn check_constant_cycles(
         diagnostics.push(diagnostic);
     }
     (on_cycle, dependency_order(&successors))
-}
-
-/// Post-order of a graph (every node after its successors), iteratively.
-pub(crate) fn dependency_order(successors: &[Vec<usize>]) -> Vec<usize> {
-    let mut visited = vec![false; successors.len()];
-    let mut order = Vec::with_capacity(successors.len());
-    for root in 0..successors.len() {
-        if visited[root] {
-            continue;
-        }
-        visited[root] = true;
-        let mut stack = vec![(root, 0usize)];
-        while let Some(&mut (node, ref mut next)) = stack.last_mut() {
-            if let Some(&successor) = successors[node].get(*next) {
-                *next += 1;
-                if !visited[successor] {
-                    visited[successor] = true;
-                    stack.push((successor, 0));
-                }
-            } else {
-                order.push(node);
-                stack.pop();
-            }
-        }
-    }
-    order
 }

@@ -6,8 +6,8 @@ use std::collections::HashMap;
 use super::constant::reads;
 use super::consteval::{self, ConstEnv, Value};
 use crate::base::{Code, Diagnostic, Span};
-use crate::resolve::hir::*;
-use crate::syntax::ast::StudyKind;
+use crate::resolve::hir;
+use crate::syntax::ast;
 
 /// Largest number of instances in one model.
 pub const MAX_INSTANCES: u64 = 1_000_000;
@@ -15,27 +15,27 @@ pub const MAX_INSTANCES: u64 = 1_000_000;
 pub const MAX_DEPTH: usize = 64;
 
 /// Definitions and uses inside each block.
-pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
+pub fn check_block(program: &hir::Program, id: hir::BlockId, diagnostics: &mut Vec<Diagnostic>) {
     let block = program.block(id);
     // A native block has no equations; a block with a syntax error would only repeat it.
     if block.native || block.has_syntax_errors {
         return;
     }
     // Who defines each output and state derivative.
-    let mut defined: HashMap<LocalId, Span> = HashMap::new();
-    let mut derived: HashMap<LocalId, Span> = HashMap::new();
+    let mut defined: HashMap<hir::LocalId, Span> = HashMap::new();
+    let mut derived: HashMap<hir::LocalId, Span> = HashMap::new();
     // (instance, port, element index if constant) → span of the driver.
-    let mut driven: HashMap<(InstanceId, LocalId, Option<i64>), Span> = HashMap::new();
+    let mut driven: HashMap<(hir::InstanceId, hir::LocalId, Option<i64>), Span> = HashMap::new();
     for (index, instance) in block.instances.iter().enumerate() {
         for arg in &instance.args {
             if let Some(target) = arg.target {
-                driven.insert((InstanceId(index as u32), target, None), arg.name.span);
+                driven.insert((hir::InstanceId(index as u32), target, None), arg.name.span);
             }
         }
     }
     for equation in &block.equations {
         match &equation.target {
-            Target::Output(local) => twice(
+            hir::Target::Output(local) => twice(
                 &mut defined,
                 *local,
                 equation.span,
@@ -43,8 +43,8 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
                 diagnostics,
                 "output",
             ),
-            Target::Warn(_) => {}
-            Target::Der(local) => twice(
+            hir::Target::Warn(_) => {}
+            hir::Target::Der(local) => twice(
                 &mut derived,
                 *local,
                 equation.span,
@@ -52,7 +52,7 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
                 diagnostics,
                 "derivative of",
             ),
-            Target::InstanceInput {
+            hir::Target::InstanceInput {
                 instance,
                 index,
                 port,
@@ -90,9 +90,9 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
         }
     }
     for (index, local) in block.locals.iter().enumerate() {
-        let local_id = LocalId(index as u32);
+        let local_id = hir::LocalId(index as u32);
         match local.kind {
-            LocalKind::Output if !defined.contains_key(&local_id) => diagnostics.push(
+            hir::LocalKind::Output if !defined.contains_key(&local_id) => diagnostics.push(
                 Diagnostic::new(
                     Code::UndefinedOutput,
                     format!("output `{}` is never defined", local.name.name),
@@ -101,7 +101,7 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
                 )
                 .with_help(format!("add an equation `{} = …`", local.name.name)),
             ),
-            LocalKind::State if !derived.contains_key(&local_id) => diagnostics.push(
+            hir::LocalKind::State if !derived.contains_key(&local_id) => diagnostics.push(
                 Diagnostic::new(
                     Code::StateWithoutDerivative,
                     format!("state `{}` has no derivative", local.name.name),
@@ -113,7 +113,7 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
             _ => {}
         }
     }
-    let driven_ports: std::collections::HashSet<(InstanceId, LocalId)> = driven
+    let driven_ports: std::collections::HashSet<(hir::InstanceId, hir::LocalId)> = driven
         .keys()
         .map(|(instance, port, _)| (*instance, *port))
         .collect();
@@ -139,8 +139,8 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
                 .with_help(format!("a model holds at most {MAX_INSTANCES} instances")),
             );
         }
-        for (port, local) in child_block.locals_of(LocalKind::Input) {
-            let instance_id = InstanceId(index as u32);
+        for (port, local) in child_block.locals_of(hir::LocalKind::Input) {
+            let instance_id = hir::InstanceId(index as u32);
             let any = driven_ports.contains(&(instance_id, port));
             // An instance array with a known length: every element needs its driver.
             let length = instance
@@ -195,7 +195,12 @@ pub fn check_block(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnos
     unused(program, id, diagnostics);
 }
 
-fn port_name(program: &Program, block: &Block, instance: InstanceId, port: LocalId) -> String {
+fn port_name(
+    program: &hir::Program,
+    block: &hir::Block,
+    instance: hir::InstanceId,
+    port: hir::LocalId,
+) -> String {
     let inst = &block.instances[instance.index()];
     let port = inst
         .block
@@ -205,10 +210,10 @@ fn port_name(program: &Program, block: &Block, instance: InstanceId, port: Local
 }
 
 fn twice(
-    map: &mut HashMap<LocalId, Span>,
-    local: LocalId,
+    map: &mut HashMap<hir::LocalId, Span>,
+    local: hir::LocalId,
     span: Span,
-    block: &Block,
+    block: &hir::Block,
     diagnostics: &mut Vec<Diagnostic>,
     what: &str,
 ) {
@@ -229,17 +234,17 @@ fn twice(
 }
 
 /// Lets nothing reads, inputs nothing reads, child outputs nothing reads.
-fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
+fn unused(program: &hir::Program, id: hir::BlockId, diagnostics: &mut Vec<Diagnostic>) {
     let block = program.block(id);
     let mut read_locals = vec![false; block.locals.len()];
-    let mut read_ports: HashMap<(InstanceId, LocalId), ()> = HashMap::new();
-    let mut visit = |expr: &Expr| match &expr.kind {
-        ExprKind::Local(local) => {
+    let mut read_ports: HashMap<(hir::InstanceId, hir::LocalId), ()> = HashMap::new();
+    let mut visit = |expr: &hir::Expr| match &expr.kind {
+        hir::ExprKind::Local(local) => {
             if let Some(flag) = read_locals.get_mut(local.index()) {
                 *flag = true;
             }
         }
-        ExprKind::InstancePort { instance, port, .. } => {
+        hir::ExprKind::InstancePort { instance, port, .. } => {
             read_ports.insert((*instance, *port), ());
         }
         _ => {}
@@ -262,7 +267,7 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
     }
     for equation in &block.equations {
         reads(&equation.value, &mut visit);
-        if let Target::InstanceInput {
+        if let hir::Target::InstanceInput {
             index: Some(index), ..
         } = &equation.target
         {
@@ -275,7 +280,7 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
             continue;
         }
         match local.kind {
-            LocalKind::Let => diagnostics.push(
+            hir::LocalKind::Let => diagnostics.push(
                 Diagnostic::new(
                     Code::UnusedLet,
                     format!("`{}` is never used", local.name.name),
@@ -287,7 +292,7 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
                     local.name.name
                 )),
             ),
-            LocalKind::Input => diagnostics.push(
+            hir::LocalKind::Input => diagnostics.push(
                 Diagnostic::new(
                     Code::UnusedInput,
                     format!("input `{}` is never used", local.name.name),
@@ -305,11 +310,14 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
         };
         let outputs: Vec<String> = program
             .block(child)
-            .locals_of(LocalKind::Output)
-            .filter(|(port, _)| !read_ports.contains_key(&(InstanceId(index as u32), *port)))
+            .locals_of(hir::LocalKind::Output)
+            .filter(|(port, _)| !read_ports.contains_key(&(hir::InstanceId(index as u32), *port)))
             .map(|(_, local)| format!("`{}`", local.name.name))
             .collect();
-        let total = program.block(child).locals_of(LocalKind::Output).count();
+        let total = program
+            .block(child)
+            .locals_of(hir::LocalKind::Output)
+            .count();
         if !outputs.is_empty() && total > 0 && !instance.name.name.starts_with('_') {
             diagnostics.push(
                 Diagnostic::new(
@@ -333,7 +341,7 @@ fn unused(program: &Program, id: BlockId, diagnostics: &mut Vec<Diagnostic>) {
 }
 
 /// Blocks that contain themselves: each cycle of the block graph once, with its chain.
-pub fn check_recursion(program: &Program, diagnostics: &mut Vec<Diagnostic>) -> Vec<bool> {
+pub fn check_recursion(program: &hir::Program, diagnostics: &mut Vec<Diagnostic>) -> Vec<bool> {
     let count = program.blocks.len();
     let mut in_cycle = vec![false; count];
     let mut state = vec![0u8; count]; // 0 new, 1 on stack, 2 done
@@ -381,7 +389,11 @@ pub fn check_recursion(program: &Program, diagnostics: &mut Vec<Diagnostic>) -> 
     in_cycle
 }
 
-fn report_cycle(program: &Program, chain: &[(usize, usize)], diagnostics: &mut Vec<Diagnostic>) {
+fn report_cycle(
+    program: &hir::Program,
+    chain: &[(usize, usize)],
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     let mut names: Vec<String> = chain
         .iter()
         .map(|(block, _)| program.blocks[*block].name.name.clone())
@@ -414,26 +426,26 @@ fn report_cycle(program: &Program, chain: &[(usize, usize)], diagnostics: &mut V
 
 /// Walk the instance tree of every sim's model, folding params, and enforce the limits.
 pub fn check_instance_trees(
-    program: &Program,
+    program: &hir::Program,
     in_cycle: &[bool],
     diagnostics: &mut Vec<Diagnostic>,
 ) {
     for study in &program.studies {
-        if study.kind != StudyKind::Sim {
+        if study.kind != ast::StudyKind::Sim {
             continue;
         }
         for stmt in &study.stmts {
-            let StudyStmt::Setting { key, value, .. } = stmt else {
+            let hir::StudyStmt::Setting { key, value, .. } = stmt else {
                 continue;
             };
-            let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind) else {
+            let (true, hir::ExprKind::Model(instance)) = (key.name == "model", &value.kind) else {
                 continue;
             };
             let Some(root) = instance.block else { continue };
             if in_cycle.get(root.index()).copied().unwrap_or(true) {
                 continue;
             }
-            let args: Vec<(LocalId, Option<Value>)> = instance
+            let args: Vec<(hir::LocalId, Option<Value>)> = instance
                 .args
                 .iter()
                 .filter_map(|arg| {
@@ -464,7 +476,7 @@ pub fn check_instance_trees(
 }
 
 struct TreeWalk<'w> {
-    program: &'w Program,
+    program: &'w hir::Program,
     in_cycle: &'w [bool],
     count: u64,
     reported: bool,
@@ -473,7 +485,12 @@ struct TreeWalk<'w> {
 }
 
 impl TreeWalk<'_> {
-    fn visit(&mut self, block_id: BlockId, args: &[(LocalId, Option<Value>)], depth: usize) {
+    fn visit(
+        &mut self,
+        block_id: hir::BlockId,
+        args: &[(hir::LocalId, Option<Value>)],
+        depth: usize,
+    ) {
         if self.reported {
             return;
         }
@@ -500,7 +517,7 @@ impl TreeWalk<'_> {
         // Param values: arguments, else defaults in declaration order.
         let mut values: Vec<Option<Value>> = vec![None; block.locals.len()];
         for (index, local) in block.locals.iter().enumerate() {
-            if local.kind != LocalKind::Param {
+            if local.kind != hir::LocalKind::Param {
                 continue;
             }
             let given = args
@@ -548,7 +565,7 @@ impl TreeWalk<'_> {
                 {
                     *slot = Some(element);
                 }
-                let child_args: Vec<(LocalId, Option<Value>)> = instance
+                let child_args: Vec<(hir::LocalId, Option<Value>)> = instance
                     .args
                     .iter()
                     .filter_map(|arg| {
@@ -573,9 +590,9 @@ impl TreeWalk<'_> {
     /// The values an instance array iterates over.
     fn iterate(
         &mut self,
-        block: BlockId,
+        block: hir::BlockId,
         values: &[Option<Value>],
-        array: &ArraySpec,
+        array: &hir::ArraySpec,
     ) -> Option<Vec<f64>> {
         let env = ConstEnv {
             program: self.program,
@@ -583,7 +600,7 @@ impl TreeWalk<'_> {
             locals: Some(values),
         };
         match &array.iter.kind {
-            ExprKind::Range { lo, hi } => {
+            hir::ExprKind::Range { lo, hi } => {
                 let (lo_value, hi_value) = (
                     consteval::eval(lo, env)?.scalar()?,
                     consteval::eval(hi, env)?.scalar()?,

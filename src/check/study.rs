@@ -1,21 +1,12 @@
 //! Checking `sim` and `dispersion` items: settings, solver, signal paths, perturbations.
 
-use super::infer::{BlockChecker, BlockTypes, Signature, substitute_terms};
+use super::infer::{BlockChecker, BlockTypes, Context, Situation, StudyScope, substitute};
 use super::types::{Shape, Ty, read_unit, show_ty};
 use crate::base::suggest::closest;
 use crate::base::{Code, Diagnostic, Span};
-use crate::resolve::hir::*;
-use crate::syntax::ast::{Ident, StudyKind};
+use crate::resolve::hir;
+use crate::syntax::ast;
 use crate::units::{Dimension, UnitTerm};
-
-/// What paths in a study need to be typed.
-#[derive(Clone)]
-pub struct StudyScope<'s> {
-    /// Types found in every block.
-    pub block_types: &'s [BlockTypes],
-    /// The units given to the model block's unit parameters.
-    pub root_units: Vec<UnitTerm>,
-}
 
 const SIM_SETTINGS: &[&str] = &["model", "solver", "start", "stop", "seed"];
 const DISPERSION_SETTINGS: &[&str] = &["sim", "runs", "seed"];
@@ -29,26 +20,25 @@ const SOLVERS: &[(&str, &[&str])] = &[
 
 /// Check one study.
 pub fn check_study(
-    program: &Program,
-    signatures: &[Signature],
-    const_types: &[Option<super::types::Ty>],
+    cx: Context,
     block_types: &[BlockTypes],
-    study: &Study,
+    study: &hir::Study,
     diagnostics: &mut Vec<Diagnostic>,
 ) {
-    let mut checker = BlockChecker::new(program, signatures, const_types, None, diagnostics);
+    let program = cx.program;
+    let mut checker = BlockChecker::new(cx, None, diagnostics);
     let allowed = match study.kind {
-        StudyKind::Sim => SIM_SETTINGS,
-        StudyKind::Dispersion => DISPERSION_SETTINGS,
+        ast::StudyKind::Sim => SIM_SETTINGS,
+        ast::StudyKind::Dispersion => DISPERSION_SETTINGS,
     };
     let mut seen: Vec<(String, Span)> = Vec::new();
     let mut varied: Vec<(String, Span)> = Vec::new();
     let mut columns: Vec<(String, Span)> = Vec::new();
     // The model first: paths are typed against it.
     for stmt in &study.stmts {
-        if let StudyStmt::Setting { key, value, .. } = stmt
+        if let hir::StudyStmt::Setting { key, value, .. } = stmt
             && key.name == "model"
-            && let ExprKind::Model(instance) = &value.kind
+            && let hir::ExprKind::Model(instance) = &value.kind
         {
             let root_units = check_model(&mut checker, instance);
             checker.study = Some(StudyScope {
@@ -57,22 +47,22 @@ pub fn check_study(
             });
         }
     }
-    if study.kind == StudyKind::Dispersion {
+    if study.kind == ast::StudyKind::Dispersion {
         // The sim's model gives the paths their types.
         let sim = study.stmts.iter().find_map(|stmt| match stmt {
-            StudyStmt::Setting { key, value, .. } if key.name == "sim" => match value.kind {
-                ExprKind::Study(id) => Some(id),
+            hir::StudyStmt::Setting { key, value, .. } if key.name == "sim" => match value.kind {
+                hir::ExprKind::Study(id) => Some(id),
                 _ => None,
             },
             _ => None,
         });
         if let Some(sim) = sim.and_then(|id| program.studies.get(id.index())) {
             let mut sink = Vec::new();
-            let mut sim_checker =
-                BlockChecker::new(program, signatures, const_types, None, &mut sink);
+            let mut sim_checker = BlockChecker::new(cx, None, &mut sink);
             for stmt in &sim.stmts {
-                if let StudyStmt::Setting { key, value, .. } = stmt
-                    && let (true, ExprKind::Model(instance)) = (key.name == "model", &value.kind)
+                if let hir::StudyStmt::Setting { key, value, .. } = stmt
+                    && let (true, hir::ExprKind::Model(instance)) =
+                        (key.name == "model", &value.kind)
                 {
                     let root_units = check_model(&mut sim_checker, instance);
                     let root_units = root_units
@@ -89,7 +79,7 @@ pub fn check_study(
     }
     for stmt in &study.stmts {
         match stmt {
-            StudyStmt::Setting { key, value, .. } => {
+            hir::StudyStmt::Setting { key, value, .. } => {
                 if let Some((_, previous)) = seen.iter().find(|(name, _)| *name == key.name) {
                     let previous = *previous;
                     checker.diagnostics.push(
@@ -110,8 +100,8 @@ pub fn check_study(
                 }
                 setting(&mut checker, study.kind, key, value);
             }
-            StudyStmt::When { key, cond, .. } => {
-                if key.name != "stop" || study.kind != StudyKind::Sim {
+            hir::StudyStmt::When { key, cond, .. } => {
+                if key.name != "stop" || study.kind != ast::StudyKind::Sim {
                     checker.diagnostics.push(
                         Diagnostic::new(
                             Code::UnknownSetting,
@@ -137,15 +127,15 @@ pub fn check_study(
                     );
                 }
             }
-            StudyStmt::Directive {
+            hir::StudyStmt::Directive {
                 key,
                 entries,
                 every,
                 span,
             } => {
                 let expected = match study.kind {
-                    StudyKind::Sim => "log",
-                    StudyKind::Dispersion => "record",
+                    ast::StudyKind::Sim => "log",
+                    ast::StudyKind::Dispersion => "record",
                 };
                 if key.name != expected {
                     let mut diagnostic = Diagnostic::new(
@@ -156,7 +146,7 @@ pub fn check_study(
                     )
                     .with_help(format!(
                         "a {} lists signals with `{expected} a, b, …`",
-                        if study.kind == StudyKind::Sim {
+                        if study.kind == ast::StudyKind::Sim {
                             "sim"
                         } else {
                             "dispersion"
@@ -174,7 +164,7 @@ pub fn check_study(
                     log_entry(&mut checker, entry);
                     let name = match (&entry.alias, &entry.path.kind) {
                         (Some(alias), _) => Some(alias.name.clone()),
-                        (None, ExprKind::Path(path)) => Some(path.text.clone()),
+                        (None, hir::ExprKind::Path(path)) => Some(path.text.clone()),
                         _ => None,
                     };
                     if let Some(name) = name {
@@ -198,7 +188,7 @@ pub fn check_study(
                     }
                 }
                 if let Some(every) = every {
-                    if study.kind == StudyKind::Dispersion {
+                    if study.kind == ast::StudyKind::Dispersion {
                         checker.diagnostics.push(Diagnostic::new(
                             Code::UnknownSetting,
                             "`record` takes no `every`",
@@ -206,7 +196,7 @@ pub fn check_study(
                             "values are recorded once, at the end of each run",
                         ));
                     } else {
-                        time_value(&mut checker, every, "`every`");
+                        time_value(&mut checker, every, "every");
                         if checker
                             .const_value(every)
                             .and_then(|value| value.scalar())
@@ -223,17 +213,17 @@ pub fn check_study(
                 }
                 let _ = span;
             }
-            StudyStmt::Vary {
+            hir::StudyStmt::Vary {
                 key, target, dist, ..
             } => {
-                if key.name != "vary" || study.kind != StudyKind::Dispersion {
+                if key.name != "vary" || study.kind != ast::StudyKind::Dispersion {
                     checker.diagnostics.push(
                         Diagnostic::new(Code::UnknownSetting, format!("unknown statement `{} … ~ …`", key.name), key.span, "not known here")
                             .with_help("a dispersion perturbs params with `vary model.param ~ normal(mean, sd)`"),
                     );
                     continue;
                 }
-                if let ExprKind::Path(path) = &target.kind {
+                if let hir::ExprKind::Path(path) = &target.kind {
                     if let Some((_, previous)) = varied.iter().find(|(text, _)| *text == path.text)
                     {
                         let previous = *previous;
@@ -257,7 +247,7 @@ pub fn check_study(
     // Times that cannot describe a run.
     let time_of = |checker: &BlockChecker, key: &str| {
         study.stmts.iter().find_map(|stmt| match stmt {
-            StudyStmt::Setting {
+            hir::StudyStmt::Setting {
                 key: found, value, ..
             } if found.name == key => checker
                 .const_value(value)
@@ -278,8 +268,8 @@ pub fn check_study(
         ));
     }
     let required: &[&str] = match study.kind {
-        StudyKind::Sim => &["model", "solver", "stop"],
-        StudyKind::Dispersion => &["sim", "runs"],
+        ast::StudyKind::Sim => &["model", "solver", "stop"],
+        ast::StudyKind::Dispersion => &["sim", "runs"],
     };
     for name in required {
         if !seen.iter().any(|(key, _)| key == name) {
@@ -303,15 +293,15 @@ pub fn check_study(
 }
 
 /// Check the model instantiation; returns the units of its unit parameters.
-fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm> {
+fn check_model(checker: &mut BlockChecker, instance: &hir::Instance) -> Vec<UnitTerm> {
     let vars = checker.fresh_instance_vars(instance);
     let Some(block_id) = instance.block else {
         return Vec::new();
     };
-    let block = checker.program.block(block_id);
+    let block = checker.cx.program.block(block_id);
     for arg in &instance.args {
         let Some(target) = arg.target else { continue };
-        let Some(declared) = checker.signatures[block_id.index()]
+        let Some(declared) = checker.cx.signatures[block_id.index()]
             .declared
             .get(target.index())
             .cloned()
@@ -319,7 +309,7 @@ fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm>
         else {
             continue;
         };
-        let Some(unit) = super::infer::substitute(&declared.unit, &vars) else {
+        let Some(unit) = substitute(&declared.unit, &vars) else {
             continue;
         };
         let expected = declared.with_unit(unit);
@@ -329,10 +319,10 @@ fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm>
                 arg.value.span,
                 &expected,
                 Some(block.local(target).name.span),
-                &format!("argument `{}`", arg.name.name),
+                Situation::Argument(&arg.name.name),
             );
         }
-        if !super::constant::is_constant(checker.program, block, &arg.value) {
+        if !super::constant::is_constant(checker.cx.program, block, &arg.value) {
             checker.diagnostics.push(Diagnostic::new(
                 Code::NotConstant,
                 "a model argument must be constant",
@@ -342,7 +332,7 @@ fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm>
         }
     }
     // The model's own inputs have nothing outside to drive them but arguments and defaults.
-    for (id, local) in block.locals_of(LocalKind::Input) {
+    for (id, local) in block.locals_of(hir::LocalKind::Input) {
         let given = instance.args.iter().any(|arg| arg.target == Some(id));
         if !given && local.value.is_none() {
             checker.diagnostics.push(
@@ -363,7 +353,12 @@ fn check_model(checker: &mut BlockChecker, instance: &Instance) -> Vec<UnitTerm>
     vars.into_iter().map(UnitTerm::var).collect()
 }
 
-fn unknown_setting(checker: &mut BlockChecker, key: &Ident, allowed: &[&str], kind: StudyKind) {
+fn unknown_setting(
+    checker: &mut BlockChecker,
+    key: &ast::Ident,
+    allowed: &[&str],
+    kind: ast::StudyKind,
+) {
     let mut diagnostic = Diagnostic::new(
         Code::UnknownSetting,
         format!("unknown setting `{}`", key.name),
@@ -374,7 +369,7 @@ fn unknown_setting(checker: &mut BlockChecker, key: &Ident, allowed: &[&str], ki
         Some(close) => diagnostic.with_help(format!("did you mean `{close}`?")),
         None => diagnostic.with_help(format!(
             "a {} takes: {}",
-            if kind == StudyKind::Sim {
+            if kind == ast::StudyKind::Sim {
                 "sim"
             } else {
                 "dispersion"
@@ -385,11 +380,11 @@ fn unknown_setting(checker: &mut BlockChecker, key: &Ident, allowed: &[&str], ki
     checker.diagnostics.push(diagnostic);
 }
 
-fn setting(checker: &mut BlockChecker, kind: StudyKind, key: &Ident, value: &Expr) {
+fn setting(checker: &mut BlockChecker, kind: ast::StudyKind, key: &ast::Ident, value: &hir::Expr) {
     match (kind, key.name.as_str()) {
         (_, "model") => {}
         (_, "solver") => solver(checker, value),
-        (_, "start" | "stop") => time_value(checker, value, &format!("`{}`", key.name)),
+        (_, "start" | "stop") => time_value(checker, value, &key.name),
         (_, "seed" | "runs") => {
             let number = checker.const_value(value).and_then(|value| value.scalar());
             match number {
@@ -416,25 +411,27 @@ fn setting(checker: &mut BlockChecker, kind: StudyKind, key: &Ident, value: &Exp
     }
 }
 
-fn time_value(checker: &mut BlockChecker, value: &Expr, what: &str) {
+/// A setting that must be a constant time, by name.
+fn time_value(checker: &mut BlockChecker, value: &hir::Expr, name: &str) {
+    let situation = Situation::Setting(name);
     let Some(ty) = checker.infer(value) else {
         return;
     };
     let seconds = Ty::scalar(UnitTerm::known(Dimension::TIME));
-    checker.expect_ty(&ty, value.span, &seconds, None, what);
+    checker.expect_ty(&ty, value.span, &seconds, None, situation);
     if checker.const_value(value).is_none() {
         checker.diagnostics.push(Diagnostic::new(
             Code::NotConstant,
-            format!("{what} must be a constant time"),
+            format!("{} must be a constant time", situation.subject()),
             value.span,
             "not constant",
         ));
     }
 }
 
-fn solver(checker: &mut BlockChecker, value: &Expr) {
-    let ExprKind::Apply { name, args } = &value.kind else {
-        if !matches!(value.kind, ExprKind::Error) {
+fn solver(checker: &mut BlockChecker, value: &hir::Expr) {
+    let hir::ExprKind::Apply { name, args } = &value.kind else {
+        if !matches!(value.kind, hir::ExprKind::Error) {
             checker.diagnostics.push(Diagnostic::new(
                 Code::UnknownSolver,
                 "a solver is a call such as `rk4(dt = 1 ms)`",
@@ -512,7 +509,7 @@ fn solver(checker: &mut BlockChecker, value: &Expr) {
                 arg_value.span,
                 &expected,
                 None,
-                &format!("`{}`", arg_name.name),
+                Situation::Setting(&arg_name.name),
             );
         }
         match checker
@@ -536,8 +533,11 @@ fn solver(checker: &mut BlockChecker, value: &Expr) {
     }
 }
 
-fn log_entry(checker: &mut BlockChecker, entry: &LogEntry) {
-    if !matches!(entry.path.kind, ExprKind::Path(_) | ExprKind::Error) {
+fn log_entry(checker: &mut BlockChecker, entry: &hir::LogEntry) {
+    if !matches!(
+        entry.path.kind,
+        hir::ExprKind::Path(_) | hir::ExprKind::Error
+    ) {
         checker.diagnostics.push(
             Diagnostic::new(
                 Code::InvalidPath,
@@ -563,7 +563,7 @@ fn log_entry(checker: &mut BlockChecker, entry: &LogEntry) {
             unit.span,
             &ty.unit,
             Some(entry.path.span),
-            "the column unit",
+            Situation::ColumnUnit,
         );
     }
 }
@@ -574,7 +574,7 @@ fn log_entry(checker: &mut BlockChecker, entry: &LogEntry) {
 fn distribution_bounds(
     checker: &mut BlockChecker,
     name: &str,
-    args: &[(Option<crate::syntax::ast::Ident>, Expr)],
+    args: &[(Option<crate::syntax::ast::Ident>, hir::Expr)],
     span: Span,
 ) {
     let scalar = |checker: &BlockChecker, index: usize| {
@@ -614,9 +614,9 @@ fn distribution_bounds(
     }
 }
 
-fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
-    let ExprKind::Path(path) = &target.kind else {
-        if !matches!(target.kind, ExprKind::Error) {
+fn vary(checker: &mut BlockChecker, target: &hir::Expr, dist: &hir::Expr) {
+    let hir::ExprKind::Path(path) = &target.kind else {
+        if !matches!(target.kind, hir::ExprKind::Error) {
             checker.diagnostics.push(Diagnostic::new(
                 Code::InvalidPath,
                 "`vary` perturbs a param of the model",
@@ -627,7 +627,7 @@ fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
         return;
     };
     let is_param = path.signal.is_some_and(|(block, local)| {
-        checker.program.block(block).local(local).kind == LocalKind::Param
+        checker.cx.program.block(block).local(local).kind == hir::LocalKind::Param
     }) && path.components.is_empty();
     if !is_param {
         checker.diagnostics.push(
@@ -644,7 +644,7 @@ fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
     let Some(ty) = checker.infer(target) else {
         return;
     };
-    let ExprKind::Apply { name, args } = &dist.kind else {
+    let hir::ExprKind::Apply { name, args } = &dist.kind else {
         checker.diagnostics.push(Diagnostic::new(
             Code::UnknownDistribution,
             "a perturbation is `normal(…)`, `uniform(…)` or `list(…)`",
@@ -719,7 +719,7 @@ fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
             value.span,
             &want,
             Some(target.span),
-            &format!("`{}`", name.name),
+            Situation::Distribution(&name.name),
         );
         if checker.const_value(value).is_none() {
             checker.diagnostics.push(Diagnostic::new(
@@ -730,80 +730,4 @@ fn vary(checker: &mut BlockChecker, target: &Expr, dist: &Expr) {
             ));
         }
     }
-}
-
-/// Types of study-only expression forms.
-pub fn infer_study_expr(checker: &mut BlockChecker, expr: &Expr) -> Option<Ty> {
-    match &expr.kind {
-        ExprKind::Path(path) => path_type(checker, path, expr.span),
-        ExprKind::Study(_) | ExprKind::Model(_) | ExprKind::Apply { .. } => {
-            checker.diagnostics.push(Diagnostic::new(
-                Code::TypeMismatch,
-                "not a value",
-                expr.span,
-                "not allowed here",
-            ));
-            None
-        }
-        _ => None,
-    }
-}
-
-fn path_type(checker: &mut BlockChecker, path: &SignalPath, span: Span) -> Option<Ty> {
-    let scope = checker.study.clone()?;
-    let mut units = scope.root_units.clone();
-    for step in &path.instances {
-        let parent_types = scope.block_types.get(step.parent.index())?;
-        let child_units = parent_types.instance_units.get(step.instance.index())?;
-        units = child_units
-            .iter()
-            .map(|unit| substitute_terms(unit, &units))
-            .collect::<Option<Vec<_>>>()?;
-        if let Some(index) = &step.index {
-            let instance = &checker.program.block(step.parent).instances[step.instance.index()];
-            let length = instance.array.as_ref().and_then(|array| {
-                crate::check::consteval::array_length(checker.program, step.parent, array)
-            });
-            let name = instance.name.name.clone();
-            checker.check_element_index(index, length, &name);
-        }
-    }
-    let Some((block, local)) = path.signal else {
-        checker.diagnostics.push(
-            Diagnostic::new(
-                Code::InvalidPath,
-                format!("`{}` is an instance, not a signal", path.text),
-                span,
-                "not a signal",
-            )
-            .with_help("name one of its ports"),
-        );
-        return None;
-    };
-    let ty = scope
-        .block_types
-        .get(block.index())?
-        .locals
-        .get(local.index())?
-        .clone()?;
-    let unit = substitute_terms(&ty.unit, &units)?;
-    let mut ty = ty.with_unit(unit);
-    // A port a native primitive sizes from its params has its instance's shape.
-    if ty.shape == Shape::Vector(0)
-        && let Some(step) = path.instances.last()
-    {
-        ty.shape = *scope
-            .block_types
-            .get(step.parent.index())?
-            .port_shapes
-            .get(&(step.instance, local))?;
-    }
-    for component in &path.components {
-        ty = match &component.kind {
-            ExprKind::Field { field, .. } => checker.field_of(ty, field)?,
-            ExprKind::Index { indices, .. } => checker.index_of(ty, component.span, indices)?,
-            _ => return None,
-        };
-    }
-    Some(ty)
 }

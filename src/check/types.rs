@@ -2,7 +2,7 @@
 
 use crate::base::suggest::closest;
 use crate::base::{Code, Diagnostic, Span};
-use crate::syntax::ast::{self, Ident};
+use crate::syntax::ast;
 use crate::units::{self, Dimension, Rational, UnitTerm, UnitVar};
 
 /// Largest number of elements of a vector or matrix.
@@ -121,7 +121,7 @@ pub fn show_ty(ty: &Ty, names: VarNames) -> String {
 /// `2 m * k`, so it gets its own message.
 pub fn read_unit_in_scope(
     unit: &ast::UnitExpr,
-    unit_params: &[Ident],
+    unit_params: &[ast::Ident],
     is_name: &dyn Fn(&str) -> bool,
     diagnostics: &mut Vec<Diagnostic>,
 ) -> Option<ReadUnit> {
@@ -179,7 +179,7 @@ pub struct ReadUnit {
 /// parameters; parameter `i` is `UnitVar(i)`. Errors are pushed; `None` means unusable.
 pub fn read_unit(
     unit: &ast::UnitExpr,
-    unit_params: &[Ident],
+    unit_params: &[ast::Ident],
     diagnostics: &mut Vec<Diagnostic>,
 ) -> Option<ReadUnit> {
     let mut term = UnitTerm::ONE;
@@ -247,7 +247,11 @@ pub fn read_unit(
     ok.then_some(ReadUnit { unit: term, scale })
 }
 
-fn unknown_unit(name: &Ident, error: &units::UnitLookupError, unit_params: &[Ident]) -> Diagnostic {
+fn unknown_unit(
+    name: &ast::Ident,
+    error: &units::UnitLookupError,
+    unit_params: &[ast::Ident],
+) -> Diagnostic {
     let mut diagnostic = Diagnostic::new(
         Code::UnknownUnit,
         format!("unknown unit `{}`", name.name),
@@ -289,7 +293,7 @@ fn unknown_unit(name: &Ident, error: &units::UnitLookupError, unit_params: &[Ide
 /// Read a written type.
 pub fn read_type(
     ty: &ast::TypeExpr,
-    unit_params: &[Ident],
+    unit_params: &[ast::Ident],
     diagnostics: &mut Vec<Diagnostic>,
 ) -> Option<Ty> {
     match ty {
