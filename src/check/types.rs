@@ -368,52 +368,105 @@ pub fn read_type(
     }
 }
 
-/// `vec3` → Vector(3), `mat2x3` → Matrix(2, 3), `mat3` → Matrix(3, 3). `Err(n)` when the
-/// shape is too large; `None` when the name is not a shape.
-fn shape_of_name(name: &str) -> Option<Result<Shape, u64>> {
-    let parse = |digits: &str| -> Option<u64> {
-        if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) || digits.len() > 18 {
-            return if digits.len() > 18 && digits.bytes().all(|b| b.is_ascii_digit()) {
-                Some(u64::MAX)
-            } else {
-                None
-            };
+/// `vec3` → Vector(3), `mat2x3` → Matrix(2, 3), `mat3` → Matrix(3, 3). `Err(count)` when
+/// the shape is too large (or empty), with its element count in decimal, exact however long
+/// the digits are; `None` when the name is not a shape.
+fn shape_of_name(name: &str) -> Option<Result<Shape, String>> {
+    // The digits without leading zeros, and their value when it fits in a u64.
+    let parse = |digits: &str| -> Option<(String, Option<u64>)> {
+        if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
         }
-        digits.parse().ok()
+        let trimmed = digits.trim_start_matches('0');
+        let trimmed = if trimmed.is_empty() { "0" } else { trimmed };
+        Some((trimmed.to_string(), trimmed.parse::<u64>().ok()))
     };
-    let checked = |elements: u64, shape: Shape| {
-        if elements == 0 || elements > MAX_ELEMENTS {
-            Err(elements)
-        } else {
-            Ok(shape)
-        }
+    let checked = |elements: Option<u64>, count: String, shape: Shape| match elements {
+        Some(elements) if elements != 0 && elements <= MAX_ELEMENTS => Ok(shape),
+        _ => Err(count),
     };
     if name == "vec" {
         // Any length: only native blocks' params may say so (checked with the signature).
         return Some(Ok(Shape::Vector(0)));
     }
     if let Some(rest) = name.strip_prefix("vec") {
-        let n = parse(rest)?;
-        return Some(checked(n, Shape::Vector(n.min(u32::MAX as u64) as u32)));
+        let (digits, n) = parse(rest)?;
+        let length = n.unwrap_or(u64::MAX).min(u64::from(u32::MAX)) as u32;
+        return Some(checked(n, digits, Shape::Vector(length)));
     }
     if let Some(rest) = name.strip_prefix("mat") {
-        let (rows, cols) = match rest.split_once('x') {
+        let ((row_digits, rows), (col_digits, cols)) = match rest.split_once('x') {
             Some((rows, cols)) => (parse(rows)?, parse(cols)?),
             None => {
                 let n = parse(rest)?;
-                (n, n)
+                (n.clone(), n)
             }
         };
-        let elements = rows.saturating_mul(cols);
-        return Some(checked(
-            elements,
-            Shape::Matrix(
-                rows.min(u32::MAX as u64) as u32,
-                cols.min(u32::MAX as u64) as u32,
-            ),
-        ));
+        let small = |n: Option<u64>| n.unwrap_or(u64::MAX).min(u64::from(u32::MAX)) as u32;
+        let shape = Shape::Matrix(small(rows), small(cols));
+        let (elements, count) = match (rows, cols) {
+            (Some(rows), Some(cols)) => {
+                let product = u128::from(rows) * u128::from(cols);
+                (u64::try_from(product).ok(), product.to_string())
+            }
+            _ => (None, decimal_product(&row_digits, &col_digits)),
+        };
+        return Some(checked(elements, count, shape));
     }
     None
+}
+
+/// The product of two decimal numbers (digits only, no leading zeros), in decimal: exact
+/// up to thousands of digits, written as `a×b` beyond (a name that long says it anyway).
+fn decimal_product(a: &str, b: &str) -> String {
+    const LIMB: u64 = 1_000_000_000;
+    if a.len() + b.len() > 20_000 {
+        return format!("{a}×{b}");
+    }
+    // Little-endian limbs of nine digits.
+    let limbs = |digits: &str| -> Vec<u64> {
+        let bytes = digits.as_bytes();
+        let mut limbs = Vec::with_capacity(bytes.len() / 9 + 1);
+        let mut end = bytes.len();
+        while end > 0 {
+            let start = end.saturating_sub(9);
+            let value = bytes[start..end]
+                .iter()
+                .fold(0u64, |acc, digit| acc * 10 + u64::from(digit - b'0'));
+            limbs.push(value);
+            end = start;
+        }
+        limbs
+    };
+    let (x, y) = (limbs(a), limbs(b));
+    let mut product = vec![0u64; x.len() + y.len()];
+    for (i, &xi) in x.iter().enumerate() {
+        let mut carry = 0u64;
+        for (j, &yj) in y.iter().enumerate() {
+            let current = product[i + j] + xi * yj + carry;
+            product[i + j] = current % LIMB;
+            carry = current / LIMB;
+        }
+        let mut k = i + y.len();
+        while carry > 0 {
+            let current = product[k] + carry;
+            product[k] = current % LIMB;
+            carry = current / LIMB;
+            k += 1;
+        }
+    }
+    while product.len() > 1 && product.last() == Some(&0) {
+        product.pop();
+    }
+    let mut text = String::new();
+    for (index, limb) in product.iter().rev().enumerate() {
+        if index == 0 {
+            text.push_str(&limb.to_string());
+        } else {
+            text.push_str(&format!("{limb:09}"));
+        }
+    }
+    text
 }
 
 /// The dimension of a known unit term, for hints.
