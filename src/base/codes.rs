@@ -115,6 +115,8 @@ codes! {
         "Params, constants, defaults, ranges and indices must be computable before the run: from numbers, constants and params only.";
     InvalidArgument = "T009", Error, "invalid argument",
         "A built-in function or a setting received an argument of the wrong kind.";
+    NonFiniteConstant = "T010", Error, "constant is not a finite number",
+        "A value known before the run (a constant, a param's default or argument, a `let`, an initial value or an equation of constants, a setting, a `--set` value) is computed when the model is checked and must be a finite number. This one is ±inf or NaN: a division by zero, an overflow past about 1.8e308 (in SI), or a function outside its domain (`log` of zero or of a negative number, `sqrt(-1)`, `asin(2)`, a negative number to a fractional power). The label points at the expression where the value first stopped being a finite number; left alone, the run would fail later, far from its cause.";
     UnitMismatch = "U001", Error, "unit mismatch",
         "Two quantities that are added, compared, assigned or connected have different physical dimensions. Values are stored in SI, so units with the same dimension (km and m) mix freely; different dimensions never do.";
     UnknownUnit = "U002", Error, "unknown unit",

@@ -13,6 +13,7 @@ pub mod loops;
 pub mod sized_ports;
 mod structure;
 mod study;
+pub mod summary;
 pub mod types;
 
 pub use builtins::signature as builtin_signature;
@@ -102,6 +103,7 @@ fn check_const(
 ) -> Option<types::Ty> {
     let mut checker = infer::BlockChecker::new(cx, None, diagnostics);
     let found = checker.infer(&constant.value);
+    let found_ok = found.is_some();
     let result = found.clone();
     if let (Some(found), Some(ty)) = (found, &constant.ty) {
         let mut sink = Vec::new();
@@ -128,6 +130,9 @@ fn check_const(
             )
             .with_help("constants are made of numbers, units and other constants"),
         );
+    }
+    if found_ok {
+        checker.check_finite(&constant.value);
     }
     match &constant.ty {
         Some(ty) => types::read_type(ty, &[], &mut Vec::new()),

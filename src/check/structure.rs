@@ -469,6 +469,7 @@ pub fn check_instance_trees(
                 reported: false,
                 diagnostics,
                 span: instance.span,
+                faults: std::collections::HashSet::new(),
             };
             walk.visit(root, &args, 1);
         }
@@ -482,6 +483,9 @@ struct TreeWalk<'w> {
     reported: bool,
     diagnostics: &'w mut Vec<Diagnostic>,
     span: Span,
+    /// Values that are not finite with the params of some instance (T010), reported once
+    /// per expression however many instances share it.
+    faults: std::collections::HashSet<Span>,
 }
 
 impl TreeWalk<'_> {
@@ -527,7 +531,7 @@ impl TreeWalk<'_> {
             values[index] = match given {
                 Some(value) => value,
                 None => local.value.as_ref().and_then(|default| {
-                    consteval::eval(
+                    self.fold(
                         default,
                         ConstEnv {
                             program: self.program,
@@ -569,22 +573,45 @@ impl TreeWalk<'_> {
                     .args
                     .iter()
                     .filter_map(|arg| {
-                        Some((
-                            arg.target?,
-                            consteval::eval(
-                                &arg.value,
-                                ConstEnv {
-                                    program: self.program,
-                                    block: Some(block_id),
-                                    locals: Some(&scope),
-                                },
-                            ),
-                        ))
+                        let value = self.fold(
+                            &arg.value,
+                            ConstEnv {
+                                program: self.program,
+                                block: Some(block_id),
+                                locals: Some(&scope),
+                            },
+                        );
+                        Some((arg.target?, value))
                     })
                     .collect();
                 self.visit(child, &child_args, depth + 1);
             }
         }
+    }
+
+    /// Fold a param's value with the params of its instance; one that is not finite only
+    /// with them (the checker reported those that are not finite without) is T010.
+    fn fold(&mut self, expr: &hir::Expr, env: ConstEnv) -> Option<Value> {
+        let (value, fault) = consteval::eval_traced(expr, env);
+        if let Some(fault) = fault
+            && !self.faults.contains(&expr.span)
+            && consteval::eval(
+                expr,
+                ConstEnv {
+                    locals: None,
+                    ..env
+                },
+            )
+            .is_none()
+        {
+            self.faults.insert(expr.span);
+            self.diagnostics.push(
+                fault.diagnostic(expr.span).with_note(
+                    "with the params this instance is given; other instances may differ",
+                ),
+            );
+        }
+        value
     }
 
     /// The values an instance array iterates over.

@@ -267,6 +267,25 @@ pub fn check_study(
             "not after the start",
         ));
     }
+    // A sim without `start` starts at 0 s (elaboration's default): a stop at or before
+    // that would be a run of no steps.
+    if study.kind == ast::StudyKind::Sim
+        && seen_start(study).is_none()
+        && let Some((stop, stop_span)) = time_of(&checker, "stop")
+        && stop <= 0.0
+    {
+        checker.diagnostics.push(
+            Diagnostic::new(
+                Code::InvalidArgument,
+                format!("the sim stops at {stop} s, not after its start at 0 s"),
+                stop_span,
+                "not after the start",
+            )
+            .with_help(
+                "a sim without `start` starts at 0 s: give a later `stop`, or a `start` before it",
+            ),
+        );
+    }
     let required: &[&str] = match study.kind {
         ast::StudyKind::Sim => &["model", "solver", "stop"],
         ast::StudyKind::Dispersion => &["sim", "runs"],
@@ -290,6 +309,14 @@ pub fn check_study(
             );
         }
     }
+}
+
+/// The `start` setting of a study, if it has one (folding or not).
+fn seen_start(study: &hir::Study) -> Option<&hir::Expr> {
+    study.stmts.iter().find_map(|stmt| match stmt {
+        hir::StudyStmt::Setting { key, value, .. } if key.name == "start" => Some(value),
+        _ => None,
+    })
 }
 
 /// Check the model instantiation; returns the units of its unit parameters.
@@ -330,6 +357,7 @@ fn check_model(checker: &mut BlockChecker, instance: &hir::Instance) -> Vec<Unit
                 "not constant",
             ));
         }
+        checker.check_finite(&arg.value);
     }
     // The model's own inputs have nothing outside to drive them but arguments and defaults.
     for (id, local) in block.locals_of(hir::LocalKind::Input) {
@@ -427,6 +455,7 @@ fn time_value(checker: &mut BlockChecker, value: &hir::Expr, name: &str) {
             "not constant",
         ));
     }
+    checker.check_finite(value);
 }
 
 fn solver(checker: &mut BlockChecker, value: &hir::Expr) {
@@ -729,5 +758,6 @@ fn vary(checker: &mut BlockChecker, target: &hir::Expr, dist: &hir::Expr) {
                 "not constant",
             ));
         }
+        checker.check_finite(value);
     }
 }

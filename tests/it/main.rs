@@ -14,6 +14,7 @@ mod lsp_format;
 mod mc;
 mod modes;
 mod nesc;
+mod nonfinite;
 mod paths;
 mod robustness;
 mod run;

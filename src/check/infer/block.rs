@@ -93,6 +93,7 @@ impl<'c> BlockChecker<'c> {
                         {
                             self.not_constant(value.span, "a param's default");
                         }
+                        self.check_finite(value);
                     } else if local.kind == hir::LocalKind::State && local.value.is_none() {
                         self.diagnostics.push(
                             Diagnostic::new(
@@ -190,6 +191,7 @@ impl<'c> BlockChecker<'c> {
             {
                 self.not_constant(arg.value.span, "a param's value");
             }
+            self.check_finite(&arg.value);
         }
     }
 
@@ -254,6 +256,7 @@ impl<'c> BlockChecker<'c> {
         let Some(block) = self.block() else { return };
         let found = self.infer(&equation.value);
         let Some(found) = found else { return };
+        self.check_finite(&equation.value);
         match &equation.target {
             hir::Target::Warn(_) => {
                 self.expect_bool(&found, equation.value.span, Situation::WarnCondition)
@@ -460,6 +463,9 @@ impl<'c> BlockChecker<'c> {
                 let local = self.block()?.locals.get(index)?;
                 let value = local.value.as_ref()?;
                 let found = self.infer(value);
+                if found.is_some() {
+                    self.check_finite(value);
+                }
                 let ty = match (self.locals[index].clone(), found) {
                     (Some(declared), Some(found)) => {
                         self.expect_ty(

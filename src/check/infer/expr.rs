@@ -315,6 +315,23 @@ impl<'c> BlockChecker<'c> {
         }
     }
 
+    /// Report (T010) a value that folds, before the run, to something that is not a finite
+    /// number, at the expression where that began; values that depend on params or signals
+    /// are not folded here.
+    pub(in crate::check) fn check_finite(&mut self, expr: &hir::Expr) {
+        let (_, fault) = consteval::eval_traced(
+            expr,
+            ConstEnv {
+                program: self.cx.program,
+                block: self.block_id,
+                locals: None,
+            },
+        );
+        if let Some(fault) = fault {
+            self.diagnostics.push(fault.diagnostic(expr.span));
+        }
+    }
+
     /// Fold a constant expression in this block's scope (params unknown).
     pub fn const_value(&self, expr: &hir::Expr) -> Option<Value> {
         consteval::eval(
