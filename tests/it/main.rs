@@ -16,6 +16,7 @@ mod modes;
 mod nesc;
 mod paths;
 mod robustness;
+mod resolve_query;
 mod run;
 mod stdlib_ag;
 mod stdlib_atm;
