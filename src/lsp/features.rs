@@ -12,7 +12,7 @@ use tower_lsp_server::ls_types::{
     Uri,
 };
 
-use super::position::{offset_in, position_in, range_in};
+use super::position::{Positions, offset_in, position_in, range_in};
 use crate::base::{Diagnostic, FileId, Severity, SourceFile, SourceOrigin, Span};
 use crate::check::types::show_ty;
 use crate::front::Analysis;
@@ -685,85 +685,124 @@ fn symbol(
 }
 
 /// The outline of `file`: blocks with their params, ports, states, lets and instances;
-/// constants; sims and dispersions.
+/// constants; sims and dispersions. Linear in the document: spans are gathered first and
+/// their positions found in one pass ([`Positions`]).
 pub fn document_symbols(analysis: &Analysis, file: FileId) -> Vec<DocumentSymbol> {
     let Some(source) = analysis.sources().get(file) else {
         return Vec::new();
     };
     let program = &analysis.program;
-    let mut symbols = Vec::new();
+    let mut outline: Vec<Outlined> = Vec::new();
     for (index, block) in program.blocks.iter().enumerate() {
         if block.file != file {
             continue;
         }
         let id = BlockId(index as u32);
-        let mut children: Vec<DocumentSymbol> = block
+        let mut children: Vec<Outlined> = block
             .locals
             .iter()
             .enumerate()
             .filter(|(_, local)| local.kind != LocalKind::LoopVar)
-            .map(|(local_index, local)| {
-                let kind = match local.kind {
+            .map(|(local_index, local)| Outlined {
+                name: &local.name.name,
+                detail: local_type(analysis, id, LocalId(local_index as u32)),
+                kind: match local.kind {
                     LocalKind::Param => SymbolKind::CONSTANT,
                     LocalKind::Input | LocalKind::Output => SymbolKind::FIELD,
                     _ => SymbolKind::VARIABLE,
-                };
-                symbol(
-                    &local.name.name,
-                    local_type(analysis, id, LocalId(local_index as u32)),
-                    kind,
-                    range_in(source, local.span),
-                    range_in(source, local.name.span),
-                    None,
-                )
+                },
+                span: local.span,
+                name_span: local.name.span,
+                children: None,
             })
             .collect();
-        children.extend(block.instances.iter().map(|instance| {
-            symbol(
-                &instance.name.name,
-                Some(instance.block_name.name.clone()),
-                SymbolKind::OBJECT,
-                range_in(source, instance.span),
-                range_in(source, instance.name.span),
-                None,
-            )
+        children.extend(block.instances.iter().map(|instance| Outlined {
+            name: &instance.name.name,
+            detail: Some(instance.block_name.name.clone()),
+            kind: SymbolKind::OBJECT,
+            span: instance.span,
+            name_span: instance.name.span,
+            children: None,
         }));
-        children.sort_by_key(|child| (child.range.start.line, child.range.start.character));
-        symbols.push(symbol(
-            &block.name.name,
-            None,
-            SymbolKind::CLASS,
-            range_in(source, block.span),
-            range_in(source, block.name.span),
-            Some(children),
-        ));
+        children.sort_by_key(|child| child.span.start);
+        outline.push(Outlined {
+            name: &block.name.name,
+            detail: None,
+            kind: SymbolKind::CLASS,
+            span: block.span,
+            name_span: block.name.span,
+            children: Some(children),
+        });
     }
     for constant in &program.consts {
         if constant.name.span.file == file {
-            symbols.push(symbol(
-                &constant.name.name,
-                None,
-                SymbolKind::CONSTANT,
-                range_in(source, constant.span),
-                range_in(source, constant.name.span),
-                None,
-            ));
+            outline.push(Outlined {
+                name: &constant.name.name,
+                detail: None,
+                kind: SymbolKind::CONSTANT,
+                span: constant.span,
+                name_span: constant.name.span,
+                children: None,
+            });
         }
     }
     for study in &program.studies {
         if study.file == file {
-            symbols.push(symbol(
-                &study.name.name,
-                None,
-                SymbolKind::EVENT,
-                range_in(source, study.span),
-                range_in(source, study.name.span),
-                None,
-            ));
+            outline.push(Outlined {
+                name: &study.name.name,
+                detail: None,
+                kind: SymbolKind::EVENT,
+                span: study.span,
+                name_span: study.name.span,
+                children: None,
+            });
         }
     }
-    symbols.sort_by_key(|symbol| (symbol.range.start.line, symbol.range.start.character));
-    symbols
+    outline.sort_by_key(|symbol| symbol.span.start);
+    let mut offsets = Vec::new();
+    let mut stack: Vec<&Outlined> = outline.iter().collect();
+    while let Some(symbol) = stack.pop() {
+        offsets.extend([
+            symbol.span.start,
+            symbol.span.end,
+            symbol.name_span.start,
+            symbol.name_span.end,
+        ]);
+        stack.extend(symbol.children.iter().flatten());
+    }
+    let positions = Positions::new(source, offsets);
+    outline
+        .into_iter()
+        .map(|symbol| symbol.into_symbol(source, &positions))
+        .collect()
+}
+
+/// One entry of an outline before its positions are known.
+struct Outlined<'a> {
+    name: &'a str,
+    detail: Option<String>,
+    kind: SymbolKind,
+    span: Span,
+    name_span: Span,
+    children: Option<Vec<Outlined<'a>>>,
+}
+
+impl Outlined<'_> {
+    fn into_symbol(self, source: &SourceFile, positions: &Positions) -> DocumentSymbol {
+        symbol(
+            self.name,
+            self.detail,
+            self.kind,
+            positions.range(source, self.span),
+            positions.range(source, self.name_span),
+            self.children.map(|children| {
+                children
+                    .into_iter()
+                    .map(|child| child.into_symbol(source, positions))
+                    .collect()
+            }),
+        )
+    }
 }
 
 /// The inferred unit of every `let` written without a type, shown after its name.

@@ -85,6 +85,58 @@ pub fn range_in(source: &SourceFile, span: Span) -> Range {
     )
 }
 
+/// The LSP positions of many byte offsets of one source, found in one pass over its text:
+/// converting each offset alone costs its column, which on a long line makes an outline
+/// quadratic in the line's length.
+#[derive(Clone, Debug)]
+pub struct Positions {
+    offsets: Vec<u32>,
+    positions: Vec<Position>,
+}
+
+impl Positions {
+    /// Convert every offset of `offsets` (any order, repeats allowed).
+    pub fn new(source: &SourceFile, mut offsets: Vec<u32>) -> Positions {
+        offsets.sort_unstable();
+        offsets.dedup();
+        let mut positions = Vec::with_capacity(offsets.len());
+        // (line, byte offset, UTF-16 column) of the previous offset.
+        let mut previous: Option<(u32, usize, u32)> = None;
+        for &offset in &offsets {
+            let line_col = source.line_col(offset);
+            let line_start = source.line_start(line_col.line).unwrap_or(0) as usize;
+            let mut end = (line_start + line_col.column as usize).min(source.text.len());
+            while !source.text.is_char_boundary(end) {
+                end -= 1;
+            }
+            let (from, units) = match previous {
+                Some((line, at, units)) if line == line_col.line && at <= end => (at, units),
+                _ => (line_start, 0),
+            };
+            let units = units + source.text[from..end].encode_utf16().count() as u32;
+            previous = Some((line_col.line, end, units));
+            positions.push(Position::new(line_col.line, units));
+        }
+        Positions { offsets, positions }
+    }
+
+    /// The position of an offset given to [`Positions::new`] (others are converted alone).
+    pub fn position(&self, source: &SourceFile, offset: u32) -> Position {
+        match self.offsets.binary_search(&offset) {
+            Ok(index) => self.positions[index],
+            Err(_) => position_in(source, offset),
+        }
+    }
+
+    /// The range of a span whose ends were given to [`Positions::new`].
+    pub fn range(&self, source: &SourceFile, span: Span) -> Range {
+        Range::new(
+            self.position(source, span.start),
+            self.position(source, span.end),
+        )
+    }
+}
+
 /// The byte offset of an LSP position in a loaded source.
 pub fn offset_in(source: &SourceFile, position: Position) -> u32 {
     let Some(start) = source.line_start(position.line) else {
@@ -156,6 +208,21 @@ mod tests {
         assert_eq!(text, "a mu b\nΩhm c\n");
         apply_change(&mut text, None, "new");
         assert_eq!(text, "new");
+    }
+
+    #[test]
+    fn positions_in_one_pass_equal_positions_one_by_one() {
+        let text = "let µs_Ω = 1 // 𝛼 ok\r\nΩΩ x\n\nlast µ";
+        let source = SourceFile::new("t.blk", crate::base::SourceOrigin::Memory, text.into());
+        let offsets: Vec<u32> = (0..=text.len() as u32 + 2).rev().collect();
+        let positions = Positions::new(&source, offsets.clone());
+        for offset in offsets {
+            assert_eq!(
+                positions.position(&source, offset),
+                position_in(&source, offset),
+                "at {offset}"
+            );
+        }
     }
 
     #[test]
