@@ -6,8 +6,9 @@
 //! the editor edge: the only module that knows LSP types. It must not duplicate any front
 //! end logic; positions are converted to UTF-16 here and nowhere else.
 //!
-//! Ordering: the server handles one message at a time (concurrency 1), so edits apply in
-//! the order sent; every change bumps a generation counter, and an analysis finished after
+//! Ordering: the server handles one message at a time, in the order sent, so edits apply
+//! in order ([`transport`] frames the stream, answers malformed messages and cancels stale
+//! requests); every change bumps a generation counter, and an analysis finished after
 //! a newer change is dropped instead of published. Every handler runs on the blocking pool,
 //! so a panic inside one becomes an error response (and a log message) and the server keeps
 //! serving.
@@ -15,6 +16,7 @@
 mod documents;
 pub mod features;
 pub mod position;
+pub mod transport;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -25,7 +27,7 @@ use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::sync::Notify;
 use tower_lsp_server::jsonrpc::{Error, ErrorCode, Result};
 use tower_lsp_server::ls_types::*;
-use tower_lsp_server::{Client, LanguageServer, LspService, Server};
+use tower_lsp_server::{Client, LanguageServer, LspService};
 
 use crate::front::Analysis;
 use documents::{Document, Documents};
@@ -36,7 +38,9 @@ use features::Files;
 pub struct Options {
     /// Where stdlib modules are written, read-only, for go-to-definition.
     pub stdlib_dir: PathBuf,
-    /// Serve `blk/testPanic`, a request that panics on purpose (tests of the panic guard).
+    /// Serve `blk/testPanic`, a request that panics on purpose (tests of the panic guard),
+    /// and `blk/testSleep` (`{"ms": n}`: a request that takes that long, for tests of
+    /// cancellation). `blk lsp` serves them when `BLK_LSP_TEST_HOOKS` is set.
     pub test_hooks: bool,
     /// Sleep this long in every diagnostics round (tests of dropping stale rounds).
     pub analysis_delay: std::time::Duration,
@@ -64,11 +68,14 @@ pub fn run_stdio() -> std::process::ExitCode {
             return std::process::ExitCode::from(2);
         }
     };
-    runtime.block_on(serve(
-        tokio::io::stdin(),
-        tokio::io::stdout(),
-        Options::default(),
-    ));
+    let options = Options {
+        test_hooks: std::env::var_os("BLK_LSP_TEST_HOOKS").is_some(),
+        ..Options::default()
+    };
+    runtime.block_on(serve(tokio::io::stdin(), tokio::io::stdout(), options));
+    // Handlers still running (a cancelled request's analysis) and the blocked read of stdin
+    // must not hold the process.
+    runtime.shutdown_background();
     std::process::ExitCode::SUCCESS
 }
 
@@ -80,12 +87,10 @@ where
 {
     let (service, socket) = LspService::build(|client| Backend::new(client, options))
         .custom_method("blk/testPanic", Backend::test_panic)
+        .custom_method("blk/testSleep", Backend::test_sleep)
         .custom_method("blk/droppedAnalyses", Backend::dropped_analyses)
         .finish();
-    Server::new(input, output, socket)
-        .concurrency_level(1)
-        .serve(service)
-        .await;
+    transport::serve(input, output, service, socket).await;
 }
 
 struct Shared {
@@ -205,6 +210,15 @@ impl Backend {
             panic!("a panic on purpose, to test the guard")
         })
         .await
+    }
+
+    async fn test_sleep(&self, params: serde_json::Value) -> Result<()> {
+        if !self.shared.test_hooks {
+            return Err(Error::method_not_found());
+        }
+        let pause = std::time::Duration::from_millis(params["ms"].as_u64().unwrap_or(0));
+        self.guarded("blk/testSleep", move |_| std::thread::sleep(pause))
+            .await
     }
 
     async fn dropped_analyses(&self) -> Result<u64> {

@@ -11,6 +11,7 @@ mod fixtures;
 mod held;
 mod lsp;
 mod lsp_format;
+mod lsp_transport;
 mod mc;
 mod modes;
 mod nesc;
