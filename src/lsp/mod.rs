@@ -373,8 +373,41 @@ fn capabilities() -> ServerCapabilities {
     }
 }
 
+/// The folders of the workspace: its folders, else the root URI, else the root path.
+fn workspace_folders(params: &InitializeParams) -> Vec<PathBuf> {
+    let folders: Vec<PathBuf> = params
+        .workspace_folders
+        .iter()
+        .flatten()
+        .filter_map(|folder| folder.uri.to_file_path().map(|path| path.into_owned()))
+        .collect();
+    if !folders.is_empty() {
+        return folders;
+    }
+    #[expect(
+        deprecated,
+        reason = "clients that send no workspace folders still send the root"
+    )]
+    let root = params
+        .root_uri
+        .as_ref()
+        .and_then(|uri| uri.to_file_path().map(|path| path.into_owned()))
+        .or_else(|| params.root_path.as_ref().map(PathBuf::from));
+    root.into_iter().collect()
+}
+
 impl LanguageServer for Backend {
-    async fn initialize(&self, _: InitializeParams) -> Result<InitializeResult> {
+    async fn initialize(&self, params: InitializeParams) -> Result<InitializeResult> {
+        let folders = workspace_folders(&params);
+        let canonical = tokio::task::spawn_blocking(move || {
+            folders
+                .iter()
+                .map(|folder| documents::workspace_folder(folder))
+                .collect::<Vec<PathBuf>>()
+        })
+        .await
+        .unwrap_or_default();
+        self.shared.documents().workspace = canonical;
         Ok(InitializeResult {
             capabilities: capabilities(),
             server_info: Some(ServerInfo {
