@@ -686,6 +686,10 @@ async fn dispatch<S: LanguageServer>(
                     if let Some(body) = serialize(&response) {
                         let _ = answers.send(body);
                     }
+                    // Freeing a large answer's JSON tree (an outline of 100 000 symbols is
+                    // millions of allocations) takes seconds: not on the thread that reads
+                    // the input and answers cancellations.
+                    tokio::task::spawn_blocking(move || drop(response));
                 }
                 if done.is_some_and(|done| done.method == "exit") {
                     return;
@@ -844,7 +848,7 @@ mod tests {
             "Content-Type: x\r\n\r\n{}".to_string(),
             "garbage without a newline".to_string(),
             "{\"jsonrpc\":\"2.0\"}".to_string(),
-            format!("Content-Length: 5\r\nContent-Length: 6\r\n\r\n"),
+            "Content-Length: 5\r\nContent-Length: 6\r\n\r\n".to_string(),
         ] {
             let input = format!("{bad}{}", framed(VALID));
             let mut found = frames(input.as_bytes());
