@@ -101,6 +101,20 @@ pub fn check_fixture(path: &Path) -> Vec<&'static str> {
         .iter()
         .map(|d| d.code.as_str())
         .collect();
+    // What the checker inferred (each param, port, state and let with its type and unit),
+    // for a fixture that must check clean: the snapshot shows what was computed.
+    let inferred = if stem.ends_with("_ok") {
+        format!(
+            "\nINFERRED\n{}",
+            blk::check::summary::describe(
+                &analysis.program,
+                &analysis.checked,
+                &analysis.loaded.roots
+            )
+        )
+    } else {
+        String::new()
+    };
     let mut settings = insta::Settings::clone_current();
     settings.set_snapshot_path(path.parent().unwrap_or(Path::new(".")));
     settings.set_prepend_module_to_snapshot(false);
@@ -110,7 +124,7 @@ pub fn check_fixture(path: &Path) -> Vec<&'static str> {
         insta::assert_snapshot!(
             stem.as_str(),
             format!(
-                "SOURCE\n{source}\nCODES {}\n\nDIAGNOSTICS\n{rendered}",
+                "SOURCE\n{source}\nCODES {}\n\nDIAGNOSTICS\n{rendered}{inferred}",
                 codes.join(" ")
             )
         );

@@ -34,3 +34,4 @@ mod stdlib_srb;
 mod stop_when;
 mod support;
 mod table;
+mod tidy;

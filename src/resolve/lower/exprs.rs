@@ -555,9 +555,3 @@ impl Lowering<'_> {
     }
 }
 
-pub(super) fn error_expr(span: Span) -> hir::Expr {
-    hir::Expr {
-        kind: hir::ExprKind::Error,
-        span,
-    }
-}

@@ -13,7 +13,7 @@ use crate::base::{Code, Diagnostic, FileId, Span};
 use crate::resolve::hir;
 use crate::syntax::ast::{self, Ident};
 
-use super::exprs::error_expr;
+use super::error_expr;
 use super::studies::instantiation;
 use super::{Context, Lowering};
 

@@ -92,3 +92,12 @@ impl<'l> Lowering<'l> {
         );
     }
 }
+
+/// An expression that stands for one that could not be resolved (already reported), so
+/// that later stages skip it silently.
+pub(super) fn error_expr(span: Span) -> hir::Expr {
+    hir::Expr {
+        kind: hir::ExprKind::Error,
+        span,
+    }
+}

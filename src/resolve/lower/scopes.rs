@@ -13,7 +13,7 @@ use crate::resolve::hir;
 use crate::syntax::ast::{self, Ident};
 
 use super::Lowering;
-use super::exprs::error_expr;
+use super::error_expr;
 
 impl Lowering<'_> {
     pub(super) fn allocate(&mut self) {

@@ -11,7 +11,7 @@ use crate::base::{Code, Diagnostic, FileId};
 use crate::resolve::hir;
 use crate::syntax::ast::{self, Ident, StudyKind};
 
-use super::exprs::error_expr;
+use super::error_expr;
 use super::{Context, Lowering};
 
 impl<'l> Lowering<'l> {
