@@ -11,12 +11,13 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, StandardNormal};
 
-use super::lower::{Overrides, param_key, param_units};
+use super::lower::param_units;
+use super::plan::{Overrides, param_key};
 use crate::base::{Code, Diagnostic};
 use crate::check::Checked;
 use crate::check::consteval::{self, ConstEnv, Value};
-use crate::resolve::hir::{Expr, ExprKind, LogEntry, Program, StudyId, StudyStmt};
-use crate::syntax::ast::StudyKind;
+use crate::resolve::hir;
+use crate::syntax::ast;
 
 /// How one param is perturbed, values in SI, one per slot of the param.
 #[derive(Clone, Debug, PartialEq)]
@@ -74,7 +75,7 @@ pub struct DispersionPlan {
     /// The dispersion's name.
     pub name: String,
     /// The sim it repeats.
-    pub sim: StudyId,
+    pub sim: hir::StudyId,
     /// Number of runs.
     pub runs: u64,
     /// Seed; run i draws from stream i.
@@ -82,7 +83,7 @@ pub struct DispersionPlan {
     /// The perturbations, in declaration order.
     pub perturbations: Vec<Perturbation>,
     /// What to record at the end of each run.
-    pub records: Vec<LogEntry>,
+    pub records: Vec<hir::LogEntry>,
 }
 
 impl DispersionPlan {
@@ -156,9 +157,9 @@ impl DispersionPlan {
 
 /// The plan of a checked dispersion.
 pub fn dispersion(
-    program: &Program,
+    program: &hir::Program,
     checked: &Checked,
-    id: StudyId,
+    id: hir::StudyId,
 ) -> Result<DispersionPlan, Vec<Diagnostic>> {
     let study = &program.studies[id.index()];
     let env = ConstEnv {
@@ -168,7 +169,7 @@ pub fn dispersion(
     };
     let fail =
         |message: String, span| vec![Diagnostic::new(Code::MissingSetting, message, span, "here")];
-    if study.kind != StudyKind::Dispersion {
+    if study.kind != ast::StudyKind::Dispersion {
         return Err(fail(
             format!("`{}` is not a dispersion", study.name.name),
             study.name.span,
@@ -181,9 +182,9 @@ pub fn dispersion(
     let mut records = Vec::new();
     for stmt in &study.stmts {
         match stmt {
-            StudyStmt::Setting { key, value, .. } => match key.name.as_str() {
+            hir::StudyStmt::Setting { key, value, .. } => match key.name.as_str() {
                 "sim" => {
-                    if let ExprKind::Study(sim_id) = value.kind {
+                    if let hir::ExprKind::Study(sim_id) = value.kind {
                         sim = Some(sim_id);
                     }
                 }
@@ -200,10 +201,10 @@ pub fn dispersion(
                 }
                 _ => {}
             },
-            StudyStmt::Directive { key, entries, .. } if key.name == "record" => {
+            hir::StudyStmt::Directive { key, entries, .. } if key.name == "record" => {
                 records.extend(entries.iter().cloned())
             }
-            StudyStmt::Vary { target, dist, .. } => varies.push((target, dist)),
+            hir::StudyStmt::Vary { target, dist, .. } => varies.push((target, dist)),
             _ => {}
         }
     }
@@ -222,7 +223,7 @@ pub fn dispersion(
     let paths: Vec<_> = varies
         .iter()
         .filter_map(|(target, _)| match &target.kind {
-            ExprKind::Path(path) => Some(path),
+            hir::ExprKind::Path(path) => Some(path),
             _ => None,
         })
         .collect();
@@ -230,7 +231,7 @@ pub fn dispersion(
     let mut perturbations = Vec::new();
     let mut diagnostics = Vec::new();
     for ((target, dist), unit) in varies.iter().zip(units) {
-        let ExprKind::Path(path) = &target.kind else {
+        let hir::ExprKind::Path(path) = &target.kind else {
             continue;
         };
         let Some(key) = param_key(program, path) else {
@@ -242,7 +243,7 @@ pub fn dispersion(
             ));
             continue;
         };
-        let ExprKind::Apply { name, args } = &dist.kind else {
+        let hir::ExprKind::Apply { name, args } = &dist.kind else {
             continue;
         };
         let values: Vec<Vec<f64>> = args
@@ -341,8 +342,8 @@ pub fn dispersion(
 
 /// A distribution argument's numbers: a constant scalar or vector, or a matrix literal of
 /// constants, row after row (the constant evaluator keeps matrices to the checker).
-fn constant_numbers(value: &Expr, env: ConstEnv) -> Option<Vec<f64>> {
-    if let ExprKind::Matrix(rows) = &value.kind {
+fn constant_numbers(value: &hir::Expr, env: ConstEnv) -> Option<Vec<f64>> {
+    if let hir::ExprKind::Matrix(rows) = &value.kind {
         let columns = rows.first().map_or(0, Vec::len);
         let mut numbers = Vec::with_capacity(rows.len() * columns);
         for row in rows {

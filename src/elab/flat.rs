@@ -7,7 +7,7 @@ use std::ops::Range;
 use crate::base::Span;
 use crate::check::types::Shape;
 use crate::resolve::Builtin;
-use crate::syntax::ast::{BinOp, UnaryOp};
+use crate::syntax::ast;
 
 /// Index of a scalar slot. Printed `s12`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -67,12 +67,12 @@ pub enum FlatExpr {
     /// The simulation time.
     Time,
     /// A prefix operator.
-    Unary(UnaryOp, Box<FlatExpr>),
+    Unary(ast::UnaryOp, Box<FlatExpr>),
     /// `+ - * / ^ and or`, with the semantics of the checked language (`*` is scalar
     /// scaling, matrix·vector or matrix·matrix).
-    Binary(BinOp, Box<FlatExpr>, Box<FlatExpr>),
+    Binary(ast::BinOp, Box<FlatExpr>, Box<FlatExpr>),
     /// A comparison (scalars or booleans), giving a boolean.
-    Compare(BinOp, Box<FlatExpr>, Box<FlatExpr>),
+    Compare(ast::BinOp, Box<FlatExpr>, Box<FlatExpr>),
     /// `if c then a else b`
     If(Box<FlatExpr>, Box<FlatExpr>, Box<FlatExpr>),
     /// A built-in function.

@@ -1,5 +1,5 @@
 //! Elaboration: a checked program and a sim in, a [`flat::FlatModel`] and a
-//! [`lower::RunPlan`] out — one vector of scalar slots and equations over slot indices in
+//! [`RunPlan`] out — one vector of scalar slots and equations over slot indices in
 //! evaluation order, every signal keeping its instance path and span.
 //!
 //! It walks the instance tree from the sim's model, folds params to constants, expands
@@ -12,8 +12,8 @@ mod lower;
 mod modes;
 pub mod native;
 mod native_fn;
+mod plan;
 
 pub use dispersion::{DispersionPlan, dispersion};
-pub use lower::{
-    Elaborated, LogColumn, Overrides, RunPlan, elaborate, elaborate_with, param_key, param_units,
-};
+pub use lower::{Elaborated, elaborate, elaborate_with, param_units};
+pub use plan::{LogColumn, Overrides, RunPlan, param_key};

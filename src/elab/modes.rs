@@ -44,7 +44,7 @@ use std::collections::HashMap;
 use super::flat::{FlatEquation, FlatExpr, FlatMode, Origin, SlotRange};
 use crate::check::types::Shape;
 use crate::resolve::Builtin;
-use crate::syntax::ast::{BinOp, UnaryOp};
+use crate::syntax::ast;
 
 /// How deep boolean signals are read through their definitions.
 const MAX_INLINE: u32 = 16;
@@ -94,7 +94,7 @@ pub(super) fn freeze(
         let mode = base + 3 * number as u32;
         let (cond, switching) = (mode + 1, mode + 2);
         let (high, low) = match op {
-            BinOp::Lt | BinOp::Le => (b.clone(), a.clone()),
+            ast::BinOp::Lt | ast::BinOp::Le => (b.clone(), a.clone()),
             _ => (a.clone(), b.clone()),
         };
         let origin = equations[owner].origin.clone();
@@ -116,7 +116,7 @@ pub(super) fn freeze(
                 start: switching,
                 shape: Shape::Scalar,
             },
-            expr: FlatExpr::Binary(BinOp::Sub, Box::new(high), Box::new(low)),
+            expr: FlatExpr::Binary(ast::BinOp::Sub, Box::new(high), Box::new(low)),
             origin: origin.clone(),
         });
         initial.push(FlatEquation {
@@ -137,7 +137,7 @@ pub(super) fn freeze(
 
 /// The comparisons found, in order: operator, operands, the equation that had it first and
 /// what it came from there (`if condition`, `sign`).
-type Found = (BinOp, FlatExpr, FlatExpr, usize, &'static str);
+type Found = (ast::BinOp, FlatExpr, FlatExpr, usize, &'static str);
 
 struct Freezer<'a> {
     equations: &'a [FlatEquation],
@@ -176,7 +176,7 @@ impl Freezer<'_> {
                 // domain (`sqrt(x * sign(x))`), and frozen would not.
                 self.guarded(|this| this.children(expr, lazy, owner))
             }
-            FlatExpr::Compare(BinOp::Eq | BinOp::Ne, a, _) if !boolean(a) => {
+            FlatExpr::Compare(ast::BinOp::Eq | ast::BinOp::Ne, a, _) if !boolean(a) => {
                 // An equality of numbers, live, usually guards a singular value.
                 self.guarded(|this| this.children(expr, lazy, owner))
             }
@@ -199,7 +199,7 @@ impl Freezer<'_> {
             FlatExpr::Const(..) | FlatExpr::Slots(_) | FlatExpr::Time => expr.clone(),
             FlatExpr::Unary(op, a) => FlatExpr::Unary(*op, boxed(self.expr(a, lazy, owner))),
             FlatExpr::Binary(op, a, b) => {
-                let right_lazy = lazy || matches!(op, BinOp::And | BinOp::Or);
+                let right_lazy = lazy || matches!(op, ast::BinOp::And | ast::BinOp::Or);
                 FlatExpr::Binary(
                     *op,
                     boxed(self.expr(a, lazy, owner)),
@@ -255,10 +255,10 @@ impl Freezer<'_> {
             let x = element(offset);
             let zero = FlatExpr::Const(vec![0.0], Shape::Scalar);
             let one = |value: f64| Box::new(FlatExpr::Const(vec![value], Shape::Scalar));
-            let positive = this.mode(BinOp::Gt, &x, &zero, owner, "sign");
-            let negative = this.mode(BinOp::Lt, &x, &zero, owner, "sign");
+            let positive = this.mode(ast::BinOp::Gt, &x, &zero, owner, "sign");
+            let negative = this.mode(ast::BinOp::Lt, &x, &zero, owner, "sign");
             let live = FlatExpr::Call(Builtin::Sign, vec![this.expr(&x, lazy, owner)]);
-            let rest = FlatExpr::Binary(BinOp::Mul, Box::new(live), Box::new(zero));
+            let rest = FlatExpr::Binary(ast::BinOp::Mul, Box::new(live), Box::new(zero));
             FlatExpr::If(
                 Box::new(positive),
                 one(1.0),
@@ -289,26 +289,28 @@ impl Freezer<'_> {
     fn cond(&mut self, cond: &FlatExpr, lazy: bool, depth: u32, owner: usize) -> FlatExpr {
         let boxed = |e: FlatExpr| Box::new(e);
         match cond {
-            FlatExpr::Compare(op @ (BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge), a, b)
-                if live(a) || live(b) =>
-            {
+            FlatExpr::Compare(
+                op @ (ast::BinOp::Lt | ast::BinOp::Le | ast::BinOp::Gt | ast::BinOp::Ge),
+                a,
+                b,
+            ) if live(a) || live(b) => {
                 if lazy && (restricted(a) || restricted(b)) {
                     return self.expr(cond, lazy, owner);
                 }
                 self.mode(*op, a, b, owner, "if condition")
             }
-            FlatExpr::Compare(op @ (BinOp::Eq | BinOp::Ne), a, b) if boolean(a) => {
+            FlatExpr::Compare(op @ (ast::BinOp::Eq | ast::BinOp::Ne), a, b) if boolean(a) => {
                 let a = self.cond(a, lazy, depth, owner);
                 let b = self.cond(b, lazy, depth, owner);
                 FlatExpr::Compare(*op, boxed(a), boxed(b))
             }
-            FlatExpr::Binary(op @ (BinOp::And | BinOp::Or), a, b) => {
+            FlatExpr::Binary(op @ (ast::BinOp::And | ast::BinOp::Or), a, b) => {
                 let a = self.cond(a, lazy, depth, owner);
                 let b = self.cond(b, true, depth, owner);
                 FlatExpr::Binary(*op, boxed(a), boxed(b))
             }
-            FlatExpr::Unary(UnaryOp::Not, a) => {
-                FlatExpr::Unary(UnaryOp::Not, boxed(self.cond(a, lazy, depth, owner)))
+            FlatExpr::Unary(ast::UnaryOp::Not, a) => {
+                FlatExpr::Unary(ast::UnaryOp::Not, boxed(self.cond(a, lazy, depth, owner)))
             }
             FlatExpr::If(c, a, b) => {
                 let c = self.cond(c, lazy, depth, owner);
@@ -339,7 +341,7 @@ impl Freezer<'_> {
     /// The held slot of the mode of `a op b`: a new one, unless the same comparison has one.
     fn mode(
         &mut self,
-        op: BinOp,
+        op: ast::BinOp,
         a: &FlatExpr,
         b: &FlatExpr,
         owner: usize,
@@ -379,15 +381,17 @@ fn shape(expr: &FlatExpr) -> Option<Shape> {
         FlatExpr::Slots(range) => range.shape,
         FlatExpr::Time | FlatExpr::Element(..) => Shape::Scalar,
         FlatExpr::Row(_, _, columns) => Shape::Vector(*columns),
-        FlatExpr::Unary(UnaryOp::Neg, a) | FlatExpr::Binary(BinOp::Div, a, _) => shape(a)?,
-        FlatExpr::Binary(BinOp::Add | BinOp::Sub, a, b) | FlatExpr::If(_, a, b) => {
+        FlatExpr::Unary(ast::UnaryOp::Neg, a) | FlatExpr::Binary(ast::BinOp::Div, a, _) => {
+            shape(a)?
+        }
+        FlatExpr::Binary(ast::BinOp::Add | ast::BinOp::Sub, a, b) | FlatExpr::If(_, a, b) => {
             shape(a).or_else(|| shape(b))?
         }
-        FlatExpr::Binary(BinOp::Mul, a, b) => match (shape(a)?, shape(b)?) {
+        FlatExpr::Binary(ast::BinOp::Mul, a, b) => match (shape(a)?, shape(b)?) {
             (Shape::Scalar, other) | (other, Shape::Scalar) => other,
             _ => return None,
         },
-        FlatExpr::Binary(BinOp::Pow, a, _) => match shape(a)? {
+        FlatExpr::Binary(ast::BinOp::Pow, a, _) => match shape(a)? {
             Shape::Scalar => Shape::Scalar,
             _ => return None,
         },
@@ -435,7 +439,7 @@ fn restricted_here(expr: &FlatExpr) -> bool {
             builtin,
             Builtin::Sqrt | Builtin::Log | Builtin::Log10 | Builtin::Asin | Builtin::Acos
         ),
-        FlatExpr::Binary(BinOp::Pow, _, exponent) => !matches!(
+        FlatExpr::Binary(ast::BinOp::Pow, _, exponent) => !matches!(
             exponent.as_ref(),
             FlatExpr::Const(values, _) if values.iter().all(|v| v.fract() == 0.0)
         ),
@@ -447,8 +451,8 @@ fn restricted_here(expr: &FlatExpr) -> bool {
 fn boolean(expr: &FlatExpr) -> bool {
     match expr {
         FlatExpr::Compare(..)
-        | FlatExpr::Binary(BinOp::And | BinOp::Or, ..)
-        | FlatExpr::Unary(UnaryOp::Not, _) => true,
+        | FlatExpr::Binary(ast::BinOp::And | ast::BinOp::Or, ..)
+        | FlatExpr::Unary(ast::UnaryOp::Not, _) => true,
         FlatExpr::Slots(range) => range.shape == Shape::Bool,
         FlatExpr::Const(_, shape) => *shape == Shape::Bool,
         FlatExpr::If(_, a, _) => boolean(a),

@@ -2,7 +2,7 @@
 //! the interface each must declare. Elaboration turns an instance of one into a held value
 //! ([`super::flat::DiscreteUpdate`]); the runner renews it between major steps.
 
-use crate::resolve::hir::{Block, LocalKind};
+use crate::resolve::hir;
 
 /// A primitive with an implementation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -284,14 +284,14 @@ impl Canonical {
 
 /// The primitive a native block declares, or why it has none: its name is unknown, or its
 /// params and ports are not the primitive's.
-pub fn primitive(block: &Block) -> Result<Primitive, String> {
+pub fn primitive(block: &hir::Block) -> Result<Primitive, String> {
     let Some(&(_, primitive, params, inputs)) = PRIMITIVES
         .iter()
         .find(|(name, ..)| *name == block.name.name)
     else {
         return Err("has no implementation".to_string());
     };
-    let names = |kind: LocalKind| -> Vec<&str> {
+    let names = |kind: hir::LocalKind| -> Vec<&str> {
         block
             .locals
             .iter()
@@ -300,9 +300,9 @@ pub fn primitive(block: &Block) -> Result<Primitive, String> {
             .collect()
     };
     let declared = (
-        names(LocalKind::Param),
-        names(LocalKind::Input),
-        names(LocalKind::Output),
+        names(hir::LocalKind::Param),
+        names(hir::LocalKind::Input),
+        names(hir::LocalKind::Output),
     );
     if declared.0 != params || declared.1 != inputs || declared.2 != ["y"] {
         return Err(format!(

@@ -10,7 +10,7 @@
 use super::flat::{FlatExpr, NativeFn};
 use crate::check::types::Shape;
 use crate::resolve::Builtin;
-use crate::syntax::ast::BinOp;
+use crate::syntax::ast;
 
 /// How the outputs of one native function are computed from its params and inputs.
 type Lowering = fn(
@@ -193,7 +193,8 @@ fn table_lookup(
     }
     let mut expr = constant(ys[0]);
     for (x, y) in xs.iter().zip(&ys).skip(1) {
-        let at_or_above = FlatExpr::Compare(BinOp::Ge, Box::new(u.clone()), Box::new(constant(*x)));
+        let at_or_above =
+            FlatExpr::Compare(ast::BinOp::Ge, Box::new(u.clone()), Box::new(constant(*x)));
         expr = FlatExpr::If(
             Box::new(at_or_above),
             Box::new(constant(*y)),
@@ -229,21 +230,21 @@ fn single_axis(
     let sign = if kind % 2 == 1 { 1.0 } else { -1.0 };
     let (j, k) = ((axis + 1) % 3, (axis + 2) % 3);
     let times = |a: &FlatExpr, b: &FlatExpr| {
-        FlatExpr::Binary(BinOp::Mul, Box::new(a.clone()), Box::new(b.clone()))
+        FlatExpr::Binary(ast::BinOp::Mul, Box::new(a.clone()), Box::new(b.clone()))
     };
     let signed_sin = FlatExpr::Binary(
-        BinOp::Mul,
+        ast::BinOp::Mul,
         Box::new(FlatExpr::Const(vec![sign], Shape::Scalar)),
         Box::new(sin),
     );
     let mut out: [FlatExpr; 3] = [c[0].clone(), c[1].clone(), c[2].clone()];
     out[j] = FlatExpr::Binary(
-        BinOp::Add,
+        ast::BinOp::Add,
         Box::new(times(&cos, &c[j])),
         Box::new(times(&signed_sin, &c[k])),
     );
     out[k] = FlatExpr::Binary(
-        BinOp::Sub,
+        ast::BinOp::Sub,
         Box::new(times(&cos, &c[k])),
         Box::new(times(&signed_sin, &c[j])),
     );
