@@ -35,7 +35,7 @@ const CELL: &str = "block Cell {
     in u: 1 = 0
     out y: 1
     state x: 1 = k
-    der x = u - x
+    der x = (u - x) / (1 s)
     y = x
 }
 ";
@@ -66,7 +66,7 @@ fn model(form: &str, n: usize) -> String {
                 ));
             }
             text.push_str(&format!("    y = c{n}.y\n}}\n"));
-            text.push_str(&sim("Top"));
+            text.push_str(&sim("Top()"));
         }
         _ => {
             // Three levels of ten above the cells, and `n / 1000` of those at the top.
