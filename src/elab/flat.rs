@@ -349,3 +349,59 @@ pub fn dependency_closure(equations: &[FlatEquation], seeds: Vec<bool>) -> Vec<b
     }
     marked
 }
+
+/// How deep an expression is (a leaf is 1), measured without recursion, so that it can be
+/// asked of an expression too deep to walk recursively.
+pub fn depth(expr: &FlatExpr) -> usize {
+    let mut deepest = 0;
+    let mut stack = vec![(expr, 1usize)];
+    while let Some((expr, level)) = stack.pop() {
+        deepest = deepest.max(level);
+        let next = level + 1;
+        match expr {
+            FlatExpr::Slots(_) | FlatExpr::Const(..) | FlatExpr::Time => {}
+            FlatExpr::Unary(_, inner)
+            | FlatExpr::Element(inner, _)
+            | FlatExpr::Row(inner, _, _) => stack.push((inner, next)),
+            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
+                stack.push((a, next));
+                stack.push((b, next));
+            }
+            FlatExpr::If(a, b, c) => {
+                stack.push((a, next));
+                stack.push((b, next));
+                stack.push((c, next));
+            }
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args.iter().map(|arg| (arg, next)))
+            }
+        }
+    }
+    deepest
+}
+
+/// Drop an expression without recursion: the derived drop recurses once per level, which
+/// overflows the stack on an expression too deep to keep.
+pub fn dismantle(expr: FlatExpr) {
+    let mut stack = vec![expr];
+    while let Some(expr) = stack.pop() {
+        match expr {
+            FlatExpr::Slots(_) | FlatExpr::Const(..) | FlatExpr::Time => {}
+            FlatExpr::Unary(_, inner)
+            | FlatExpr::Element(inner, _)
+            | FlatExpr::Row(inner, _, _) => stack.push(*inner),
+            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
+                stack.push(*a);
+                stack.push(*b);
+            }
+            FlatExpr::If(a, b, c) => {
+                stack.push(*a);
+                stack.push(*b);
+                stack.push(*c);
+            }
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args)
+            }
+        }
+    }
+}

@@ -5,6 +5,7 @@ mod boom_reference;
 mod cli;
 mod corpus;
 mod docs;
+mod elab_depth;
 mod faults;
 mod filters;
 mod fixtures;

@@ -192,7 +192,7 @@ impl<'p> Lowering<'p> {
                     .unwrap_or_default();
                 for (position, child) in children.iter().enumerate() {
                     if let (Some(array), Some(value)) = (&instance.array, values.get(position)) {
-                        self.nodes[node].loop_values.insert(array.var, *value);
+                        self.set_loop_value(node, array.var, Some(*value));
                     }
                     for arg in &instance.args {
                         let Some(target) = arg.target else { continue };
@@ -222,7 +222,7 @@ impl<'p> Lowering<'p> {
                     }
                 }
                 if let Some(array) = &instance.array {
-                    self.nodes[node].loop_values.remove(&array.var);
+                    self.set_loop_value(node, array.var, None);
                 }
             }
         }
@@ -250,7 +250,8 @@ impl<'p> Lowering<'p> {
                     // matrix literal) is lowered as an expression of the root node.
                     Some(value) => self
                         .constant_expr(value, None)
-                        .or_else(|| self.expr(value, 0)),
+                        .or_else(|| self.expr(value, 0))
+                        .and_then(|lowered| self.bounded(lowered, value.span)),
                     None => local
                         .value
                         .as_ref()

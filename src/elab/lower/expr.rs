@@ -7,8 +7,8 @@
 //! deeper than the source expression: runs of one precedence level (`Chain`) are lowered
 //! by a loop, and nothing is inlined into anything else.
 
-use super::Lowering;
-use crate::base::{Code, Diagnostic};
+use super::{Lowering, MAX_FLAT_DEPTH};
+use crate::base::{Code, Diagnostic, Span};
 use crate::check::consteval::{self, ConstEnv, Value};
 use crate::check::types::{Shape, read_unit};
 use crate::elab::flat::{FlatExpr, SlotRange};
@@ -22,14 +22,14 @@ impl<'p> Lowering<'p> {
         expr: &hir::Expr,
         node: Option<usize>,
     ) -> Option<FlatExpr> {
-        let (block, values) = match node {
+        let (block, values): (_, &[Option<Value>]) = match node {
             Some(node) => (Some(self.nodes[node].block), self.param_values(node)),
-            None => (None, Vec::new()),
+            None => (None, &[]),
         };
         let env = ConstEnv {
             program: self.program,
             block,
-            locals: node.map(|_| values.as_slice()),
+            locals: node.map(|_| values),
         };
         if let Some(value) = consteval::eval(expr, env) {
             return Some(match value {
@@ -50,22 +50,52 @@ impl<'p> Lowering<'p> {
     /// Lower an expression that must have a flat form; when it has none (a case the
     /// elaborator does not cover), report E009 rather than leave its slots at zero.
     pub(super) fn required(&mut self, expr: &hir::Expr, node: usize) -> Option<FlatExpr> {
-        let lowered = self.expr(expr, node);
-        if lowered.is_none() {
-            self.diagnostics.push(
-                Diagnostic::new(
-                    Code::Unelaborated,
-                    format!(
-                        "blk cannot elaborate this expression in `{}`",
-                        self.nodes[node].path
-                    ),
-                    expr.span,
-                    "no flat form",
-                )
-                .with_help("this is a limitation of blk, not an error in the model: please report it; rewriting the expression with a `let` may avoid it"),
-            );
-        }
+        let lowered = self
+            .expr(expr, node)
+            .map(|lowered| self.bounded(lowered, expr.span));
+        let Some(lowered) = lowered else {
+            self.unelaborated(expr, node);
+            return None;
+        };
         lowered
+    }
+
+    /// A lowered expression no deeper than [`MAX_FLAT_DEPTH`]; a deeper one is reported
+    /// at `span` (and dropped without recursion).
+    pub(super) fn bounded(&mut self, lowered: FlatExpr, span: Span) -> Option<FlatExpr> {
+        let depth = crate::elab::flat::depth(&lowered);
+        if depth <= MAX_FLAT_DEPTH {
+            return Some(lowered);
+        }
+        crate::elab::flat::dismantle(lowered);
+        self.diagnostics.push(
+            Diagnostic::new(
+                Code::LimitExceeded,
+                format!(
+                    "this expression is too deep to elaborate: {depth} nested operations, more than {MAX_FLAT_DEPTH}"
+                ),
+                span,
+                "too deep",
+            )
+            .with_help("split it with `let`s (`let s1 = a + b + …`, then `s1 + …`)"),
+        );
+        None
+    }
+
+    /// E009 at an expression that has no flat form.
+    fn unelaborated(&mut self, expr: &hir::Expr, node: usize) {
+        self.diagnostics.push(
+            Diagnostic::new(
+                Code::Unelaborated,
+                format!(
+                    "blk cannot elaborate this expression in `{}`",
+                    self.nodes[node].path
+                ),
+                expr.span,
+                "no flat form",
+            )
+            .with_help("this is a limitation of blk, not an error in the model: please report it; rewriting the expression with a `let` may avoid it"),
+        );
     }
 
     /// Lower an expression of a node's block.
@@ -308,7 +338,7 @@ impl<'p> Lowering<'p> {
         let env = ConstEnv {
             program: self.program,
             block: Some(self.nodes[node].block),
-            locals: Some(&values),
+            locals: Some(values),
         };
         let value = consteval::eval(index, env)?.scalar()?;
         (value >= 1.0 && value.fract() == 0.0).then_some(value as usize)

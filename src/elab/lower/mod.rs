@@ -33,6 +33,15 @@ use crate::syntax::ast;
 /// Most instances elaborated.
 const MAX_NODES: usize = 1_000_000;
 
+/// Deepest flat expression elaborated. A run of one precedence level is one flat `Chain`
+/// in the source but becomes nested binary operations here, as deep as the run is long,
+/// and the evaluators walk them recursively: beyond this, elaboration reports E-level
+/// `LimitExceeded` at the expression rather than let a later stage overflow its stack.
+/// Measured (release): elaboration and both evaluators survive 3 000 levels on a 2 MB
+/// thread stack and overflow at 4 000, so this keeps a margin of about three on the 8 MB
+/// that `blk run` and the `mc` workers have (`tests/it/elab_depth.rs`).
+const MAX_FLAT_DEPTH: usize = 4_096;
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Elaborated {
     /// The flat model.
@@ -48,12 +57,20 @@ struct Node {
     params: Vec<Option<FlatExpr>>,
     /// Loop variable values.
     loop_values: HashMap<hir::LocalId, f64>,
+    /// What folding knows of each local (by index): a loop variable's value, else a param's
+    /// folded scalar or vector. Kept in step with `params` and `loop_values` by
+    /// `set_param` and `set_loop_value`, so that folding does not rebuild it for every
+    /// expression (quadratic in a block with many locals and instances).
+    values: Vec<Option<consteval::Value>>,
     /// Slots of the block's signals, by local index.
     slots: Vec<Option<SlotRange>>,
     /// Children per instance (one for a single instance, n for an array).
     children: Vec<Vec<usize>>,
-    /// The node that instantiates this one and the instance/element there.
+    /// The node that instantiates this one.
     parent: Option<usize>,
+    /// The instance statement in the parent's block that made this node (0 for the sim's
+    /// model): kept, so that finding it does not scan the parent's children.
+    instance: usize,
     /// A transfer-function primitive: its form and its state slots.
     filter: Option<(crate::elab::native::LinearFilter, SlotRange)>,
 }
@@ -200,7 +217,13 @@ pub fn elaborate_with(
     let mut model = model;
     let stop_when = match stop_when.map(|cond| &cond.kind) {
         Some(hir::ExprKind::Compare { op, lhs, rhs }) => {
-            let (Some(lhs), Some(rhs)) = (lowering.expr(lhs, 0), lowering.expr(rhs, 0)) else {
+            let lhs = lowering
+                .expr(lhs, 0)
+                .and_then(|lowered| lowering.bounded(lowered, lhs.span));
+            let rhs = lowering
+                .expr(rhs, 0)
+                .and_then(|lowered| lowering.bounded(lowered, rhs.span));
+            let (Some(lhs), Some(rhs)) = (lhs, rhs) else {
                 return Err(lowering.diagnostics);
             };
             let slot = model.slot_count;

@@ -85,10 +85,7 @@ impl<'p> Lowering<'p> {
         let (param, extent) =
             crate::check::sized_ports::sizing_param(&block.name.name, &local.name.name)?;
         if let Some(parent) = self.nodes[node].parent {
-            let position = self.nodes[parent]
-                .children
-                .iter()
-                .position(|children| children.contains(&node))?;
+            let position = self.instance_index(node)?;
             return self
                 .checked
                 .block_types
@@ -123,12 +120,7 @@ impl<'p> Lowering<'p> {
         let mut chain = Vec::new();
         let mut current = node;
         while let Some(parent) = self.nodes[current].parent {
-            let instance = self.nodes[parent]
-                .children
-                .iter()
-                .position(|children| children.contains(&current))
-                .unwrap_or(0);
-            chain.push((parent, instance));
+            chain.push((parent, self.instance_index(current).unwrap_or(0)));
             current = parent;
         }
         let mut unit = unit.clone();

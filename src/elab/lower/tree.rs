@@ -36,9 +36,11 @@ impl<'p> Lowering<'p> {
             path: "model".to_string(),
             params: vec![None; locals],
             loop_values: HashMap::new(),
+            values: vec![None; locals],
             slots: vec![None; locals],
             children: Vec::new(),
             parent: None,
+            instance: 0,
             filter: None,
         });
         let args = instance
@@ -56,26 +58,46 @@ impl<'p> Lowering<'p> {
         args
     }
 
-    /// Known scalar/vector values of a node's params and loop variables, for folding.
-    pub(super) fn param_values(&self, node: usize) -> Vec<Option<Value>> {
-        let node = &self.nodes[node];
-        let block = self.program.block(node.block);
-        (0..block.locals.len())
-            .map(|index| {
-                if let Some(value) = node.loop_values.get(&hir::LocalId(index as u32)) {
-                    return Some(Value::Scalar(*value));
+    /// Known scalar/vector values of a node's params and loop variables, for folding, by
+    /// local index.
+    pub(super) fn param_values(&self, node: usize) -> &[Option<Value>] {
+        &self.nodes[node].values
+    }
+
+    /// Set a node's param (by local index), and what folding knows of it.
+    pub(super) fn set_param(&mut self, node: usize, index: usize, value: Option<FlatExpr>) {
+        self.nodes[node].params[index] = value;
+        self.refresh_value(node, index);
+    }
+
+    /// Set (`Some`) or clear a node's loop variable, and what folding knows of it.
+    pub(super) fn set_loop_value(&mut self, node: usize, var: hir::LocalId, value: Option<f64>) {
+        match value {
+            Some(value) => self.nodes[node].loop_values.insert(var, value),
+            None => self.nodes[node].loop_values.remove(&var),
+        };
+        self.refresh_value(node, var.index());
+    }
+
+    /// Recompute `Node::values[index]`: the loop variable's value, else the param's folded
+    /// scalar or vector.
+    fn refresh_value(&mut self, node: usize, index: usize) {
+        let this = &self.nodes[node];
+        let known = match this.loop_values.get(&hir::LocalId(index as u32)) {
+            Some(value) => Some(Value::Scalar(*value)),
+            None => match this.params.get(index) {
+                Some(Some(FlatExpr::Const(values, Shape::Scalar))) => {
+                    values.first().map(|v| Value::Scalar(*v))
                 }
-                match node.params.get(index)? {
-                    Some(FlatExpr::Const(values, Shape::Scalar)) => {
-                        values.first().map(|v| Value::Scalar(*v))
-                    }
-                    Some(FlatExpr::Const(values, Shape::Vector(_))) => {
-                        Some(Value::Vector(values.clone()))
-                    }
-                    _ => None,
+                Some(Some(FlatExpr::Const(values, Shape::Vector(_)))) => {
+                    Some(Value::Vector(values.clone()))
                 }
-            })
-            .collect()
+                _ => None,
+            },
+        };
+        if let Some(slot) = self.nodes[node].values.get_mut(index) {
+            *slot = known;
+        }
     }
 
     pub(super) fn build(
@@ -83,7 +105,7 @@ impl<'p> Lowering<'p> {
         block_id: hir::BlockId,
         path: String,
         args: &[(hir::LocalId, FlatExpr)],
-        parent: Option<usize>,
+        parent: Option<(usize, usize)>,
         depth: usize,
     ) -> usize {
         let block = self.program.block(block_id);
@@ -93,9 +115,11 @@ impl<'p> Lowering<'p> {
             path,
             params: vec![None; block.locals.len()],
             loop_values: HashMap::new(),
+            values: vec![None; block.locals.len()],
             slots: vec![None; block.locals.len()],
             children: Vec::new(),
-            parent,
+            parent: parent.map(|(parent, _)| parent),
+            instance: parent.map_or(0, |(_, instance)| instance),
             filter: None,
         });
         if self.nodes.len() > MAX_NODES || depth > crate::check::MAX_DEPTH {
@@ -135,7 +159,7 @@ impl<'p> Lowering<'p> {
                 if let (Some(values), Some(shape)) = (self.overrides.get(&key), shape)
                     && values.len() == shape.slot_count()
                 {
-                    self.nodes[id].params[index] = Some(FlatExpr::Const(values.to_vec(), shape));
+                    self.set_param(id, index, Some(FlatExpr::Const(values.to_vec(), shape)));
                     continue;
                 }
                 let value = match args.iter().find(|(target, _)| target.index() == index) {
@@ -155,10 +179,10 @@ impl<'p> Lowering<'p> {
                     let shape = replaced
                         .filter(|shape| shape.slot_count() == values.len())
                         .unwrap_or(Shape::Vector(values.len() as u32));
-                    self.nodes[id].params[index] = Some(FlatExpr::Const(values.to_vec(), shape));
+                    self.set_param(id, index, Some(FlatExpr::Const(values.to_vec(), shape)));
                     continue;
                 }
-                self.nodes[id].params[index] = value.map(|value| match (value, shape) {
+                let value = value.map(|value| match (value, shape) {
                     (FlatExpr::Const(values, _), Some(shape))
                         if values.len() == shape.slot_count() =>
                     {
@@ -166,9 +190,10 @@ impl<'p> Lowering<'p> {
                     }
                     (value, _) => value,
                 });
+                self.set_param(id, index, value);
             }
         }
-        for instance in &block.instances {
+        for (instance_index, instance) in block.instances.iter().enumerate() {
             let mut children = Vec::new();
             let Some(child_block) = instance.block else {
                 self.nodes[id].children.push(children);
@@ -180,7 +205,7 @@ impl<'p> Lowering<'p> {
             };
             for (position, element) in elements.into_iter().enumerate() {
                 if let (Some(array), Some(value)) = (&instance.array, element) {
-                    self.nodes[id].loop_values.insert(array.var, value);
+                    self.set_loop_value(id, array.var, Some(value));
                 }
                 let child_args: Vec<(hir::LocalId, FlatExpr)> = instance
                     .args
@@ -201,11 +226,17 @@ impl<'p> Lowering<'p> {
                 } else {
                     format!("{base}.{}", instance.name.name)
                 };
-                let child = self.build(child_block, child_path, &child_args, Some(id), depth + 1);
+                let child = self.build(
+                    child_block,
+                    child_path,
+                    &child_args,
+                    Some((id, instance_index)),
+                    depth + 1,
+                );
                 children.push(child);
             }
             if let Some(array) = &instance.array {
-                self.nodes[id].loop_values.remove(&array.var);
+                self.set_loop_value(id, array.var, None);
             }
             self.nodes[id].children.push(children);
         }
@@ -217,7 +248,7 @@ impl<'p> Lowering<'p> {
         let env = ConstEnv {
             program: self.program,
             block: Some(self.nodes[node].block),
-            locals: Some(&values),
+            locals: Some(values),
         };
         match &array.iter.kind {
             hir::ExprKind::Range { lo, hi } => match (
@@ -241,14 +272,19 @@ impl<'p> Lowering<'p> {
     pub(super) fn instance_of(&self, node: usize) -> Option<&'p hir::Instance> {
         let program = self.program;
         let parent = self.nodes[node].parent?;
-        let position = self.nodes[parent]
-            .children
-            .iter()
-            .position(|children| children.contains(&node))?;
         program
             .block(self.nodes[parent].block)
             .instances
-            .get(position)
+            .get(self.instance_index(node)?)
+    }
+
+    /// The index of the instance statement that made a node in its parent's block, once
+    /// the parent has its children of that statement (`None` while they are being built,
+    /// and for the sim's model). O(1): the node keeps it.
+    pub(super) fn instance_index(&self, node: usize) -> Option<usize> {
+        let parent = self.nodes[node].parent?;
+        let instance = self.nodes[node].instance;
+        (self.nodes[parent].children.len() > instance).then_some(instance)
     }
 
     pub(super) fn node_of(&self, path: &hir::SignalPath) -> Option<usize> {
