@@ -3,9 +3,12 @@
 //! at literals, instance ports and study paths turned into the slots they name.
 //!
 //! In: an expression and the node it belongs to (slots allocated, for signals). Out: its
-//! flat form, or `None` when it has none (E009 through `required`). It must not recurse
-//! deeper than the source expression: runs of one precedence level (`Chain`) are lowered
-//! by a loop, and nothing is inlined into anything else.
+//! flat form, or `None` when it has none (E009 through `required`). Its recursion must
+//! follow the source's nesting (bounded by the lexer), never a run's length: a `Chain` is
+//! lowered by a loop. What it builds is deeper than the source — a run becomes nested
+//! binary operations, and a param's flat form is copied into each use — so every
+//! equation passes through `bounded`, which refuses (E005) what is deeper than
+//! `MAX_FLAT_DEPTH`.
 
 use super::{Lowering, MAX_FLAT_DEPTH};
 use crate::base::{Code, Diagnostic, Span};
