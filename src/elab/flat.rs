@@ -7,7 +7,7 @@ use std::ops::Range;
 use crate::base::Span;
 use crate::check::types::Shape;
 use crate::resolve::Builtin;
-use crate::syntax::ast::{BinOp, UnaryOp};
+use crate::syntax::ast;
 
 /// Index of a scalar slot. Printed `s12`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -67,12 +67,12 @@ pub enum FlatExpr {
     /// The simulation time.
     Time,
     /// A prefix operator.
-    Unary(UnaryOp, Box<FlatExpr>),
+    Unary(ast::UnaryOp, Box<FlatExpr>),
     /// `+ - * / ^ and or`, with the semantics of the checked language (`*` is scalar
     /// scaling, matrix·vector or matrix·matrix).
-    Binary(BinOp, Box<FlatExpr>, Box<FlatExpr>),
+    Binary(ast::BinOp, Box<FlatExpr>, Box<FlatExpr>),
     /// A comparison (scalars or booleans), giving a boolean.
-    Compare(BinOp, Box<FlatExpr>, Box<FlatExpr>),
+    Compare(ast::BinOp, Box<FlatExpr>, Box<FlatExpr>),
     /// `if c then a else b`
     If(Box<FlatExpr>, Box<FlatExpr>, Box<FlatExpr>),
     /// A built-in function.
@@ -348,4 +348,60 @@ pub fn dependency_closure(equations: &[FlatEquation], seeds: Vec<bool>) -> Vec<b
         }
     }
     marked
+}
+
+/// How deep an expression is (a leaf is 1), measured without recursion, so that it can be
+/// asked of an expression too deep to walk recursively.
+pub fn depth(expr: &FlatExpr) -> usize {
+    let mut deepest = 0;
+    let mut stack = vec![(expr, 1usize)];
+    while let Some((expr, level)) = stack.pop() {
+        deepest = deepest.max(level);
+        let next = level + 1;
+        match expr {
+            FlatExpr::Slots(_) | FlatExpr::Const(..) | FlatExpr::Time => {}
+            FlatExpr::Unary(_, inner)
+            | FlatExpr::Element(inner, _)
+            | FlatExpr::Row(inner, _, _) => stack.push((inner, next)),
+            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
+                stack.push((a, next));
+                stack.push((b, next));
+            }
+            FlatExpr::If(a, b, c) => {
+                stack.push((a, next));
+                stack.push((b, next));
+                stack.push((c, next));
+            }
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args.iter().map(|arg| (arg, next)))
+            }
+        }
+    }
+    deepest
+}
+
+/// Drop an expression without recursion: the derived drop recurses once per level, which
+/// overflows the stack on an expression too deep to keep.
+pub fn dismantle(expr: FlatExpr) {
+    let mut stack = vec![expr];
+    while let Some(expr) = stack.pop() {
+        match expr {
+            FlatExpr::Slots(_) | FlatExpr::Const(..) | FlatExpr::Time => {}
+            FlatExpr::Unary(_, inner)
+            | FlatExpr::Element(inner, _)
+            | FlatExpr::Row(inner, _, _) => stack.push(*inner),
+            FlatExpr::Binary(_, a, b) | FlatExpr::Compare(_, a, b) => {
+                stack.push(*a);
+                stack.push(*b);
+            }
+            FlatExpr::If(a, b, c) => {
+                stack.push(*a);
+                stack.push(*b);
+                stack.push(*c);
+            }
+            FlatExpr::Call(_, args) | FlatExpr::Concat(args, _) | FlatExpr::Native(_, args) => {
+                stack.extend(args)
+            }
+        }
+    }
 }

@@ -6,6 +6,7 @@ mod cli;
 mod corpus;
 mod depth;
 mod docs;
+mod elab_depth;
 mod faults;
 mod filters;
 mod fixtures;
