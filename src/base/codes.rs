@@ -142,7 +142,7 @@ codes! {
     RecursiveBlock = "E004", Error, "block instantiates itself",
         "A block that contains itself, directly or through other blocks, would be infinitely large. The chain of instances is shown.";
     LimitExceeded = "E005", Error, "model too large",
-        "The instance tree exceeds a limit of depth or number of instances (see `docs/language.md`, limits).";
+        "The instance tree exceeds a limit of depth or number of instances (see `docs/language.md`, limits), or an expression, once its params are put in, is nested deeper than elaboration allows (4096 operations; the evaluators walk it on an ordinary stack). Split it with `let` bindings.";
     StateWithoutDerivative = "E006", Error, "state without derivative",
         "Every `state` needs exactly one `der` equation.";
     DerivativeOfNonState = "E007", Error, "der of something that is not a state",

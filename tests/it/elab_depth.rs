@@ -4,7 +4,10 @@
 //! expressions as deep as the chain is long, and the walks after it (slot reads, modes,
 //! the evaluators) recurse on that depth; these tests pin a length that must survive.
 //!
-//! Beyond `MAX_FLAT_DEPTH` (4 096) elaboration refuses the expression (E005) instead.
+//! The parser bounds a source expression (`MAX_OPERATOR_DEPTH`, P011), so the longest
+//! chain a source can hold is what these tests run; beyond `MAX_FLAT_DEPTH` (4 096)
+//! elaboration would refuse a flat expression too (E005), a second guard for depth that
+//! elaboration itself adds.
 //!
 //! `BLK_DEPTH_PROBE=sum:20000` (or `pow:…`) runs the probe test at that length instead, to
 //! measure where the stack gives out (a stack overflow aborts the test process).
@@ -52,8 +55,8 @@ fn run_on_small_stack(op: &'static str, n: usize) -> (f64, f64) {
     worker.join().expect("the worker finishes")
 }
 
-/// The lengths tried: `BLK_DEPTH_PROBE`, else the longest measured to survive (release
-/// build, 2 MB: 3 000 survives, 4 000 overflows).
+/// The lengths tried: `BLK_DEPTH_PROBE`, else the longest chain the parser lets through
+/// (measured on a release build with 2 MB: 3 000 survives, 4 000 overflows).
 fn lengths() -> Vec<(&'static str, usize)> {
     match std::env::var("BLK_DEPTH_PROBE") {
         Ok(probe) => {
@@ -61,7 +64,10 @@ fn lengths() -> Vec<(&'static str, usize)> {
             let op = if kind == "pow" { "^" } else { "+" };
             vec![(op, n.parse().unwrap_or(0))]
         }
-        Err(_) => vec![("+", 3_000), ("^", 3_000)],
+        Err(_) => vec![
+            ("+", blk::syntax::MAX_OPERATOR_DEPTH),
+            ("^", blk::syntax::MAX_OPERATOR_DEPTH),
+        ],
     }
 }
 
@@ -78,29 +84,27 @@ fn a_long_sum_and_a_long_power_chain_run_on_a_small_stack() {
 }
 
 #[test]
-fn an_expression_too_deep_to_elaborate_is_refused_not_overflowed() {
+fn an_expression_too_deep_is_refused_before_any_stage_walks_it() {
     for op in ["+", "^"] {
         let worker = std::thread::Builder::new()
             .stack_size(STACK)
             .spawn(move || {
                 let analysis = front::analyze_text("long.blk", &model(op, 30_000));
-                assert!(!analysis.has_errors(), "{:?}", analysis.diagnostics);
-                match elaborate(&analysis.program, &analysis.checked, StudyId(0)) {
-                    Ok(_) => Vec::new(),
-                    Err(diagnostics) => diagnostics
-                        .iter()
-                        .map(|diagnostic| (diagnostic.code, diagnostic.message.clone()))
-                        .collect(),
-                }
+                // Errors only: the input the refused expression read is then unread (W005).
+                analysis
+                    .diagnostics
+                    .iter()
+                    .filter(|diagnostic| diagnostic.is_error())
+                    .map(|diagnostic| (diagnostic.code, diagnostic.message.clone()))
+                    .collect::<Vec<_>>()
             })
             .expect("the thread starts");
         let diagnostics = worker.join().expect("the worker finishes");
         assert_eq!(
             diagnostics,
             vec![(
-                Code::LimitExceeded,
-                "this expression is too deep to elaborate: 30000 nested operations, more than 4096"
-                    .to_string()
+                Code::ExpressionTooDeep,
+                "expression too deep: 30000 operations in a row (the limit is 1000)".to_string()
             )],
             "{op}"
         );

@@ -29,11 +29,15 @@ const STAGES: &[(&str, &[&str])] = &[
     ),
     (
         "eval",
-        &["base", "units", "astro", "syntax", "resolve", "check", "elab"],
+        &[
+            "base", "units", "astro", "syntax", "resolve", "check", "elab",
+        ],
     ),
     (
         "solve",
-        &["base", "units", "astro", "syntax", "resolve", "check", "elab", "eval"],
+        &[
+            "base", "units", "astro", "syntax", "resolve", "check", "elab", "eval",
+        ],
     ),
     (
         "output",
@@ -43,7 +47,9 @@ const STAGES: &[(&str, &[&str])] = &[
     ),
     (
         "front",
-        &["base", "units", "astro", "decks", "syntax", "resolve", "check"],
+        &[
+            "base", "units", "astro", "decks", "syntax", "resolve", "check",
+        ],
     ),
     // The language server is an edge: it may use the whole front half, never the CLI.
     (
@@ -86,7 +92,11 @@ struct SourceFile {
 fn the_source_tree_keeps_its_rules() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let files = read_sources(&root.join("src"), root);
-    assert!(files.len() > 50, "the tidy walk found only {} files", files.len());
+    assert!(
+        files.len() > 50,
+        "the tidy walk found only {} files",
+        files.len()
+    );
     let mut violations = Vec::new();
     stage_matrix(&files, &mut violations);
     sibling_circles(&files, &mut violations);
@@ -149,7 +159,10 @@ fn circles_are_found_between_siblings_only() {
     let mut violations = Vec::new();
     sibling_circles(&files, &mut violations);
     assert_eq!(violations.len(), 1, "{violations:?}");
-    assert!(violations[0].contains("m::a → m::b → m::a"), "{violations:?}");
+    assert!(
+        violations[0].contains("m::a → m::b → m::a"),
+        "{violations:?}"
+    );
 }
 
 fn read_sources(dir: &Path, root: &Path) -> Vec<SourceFile> {
@@ -236,7 +249,10 @@ fn blank_comments_and_literals(text: &str) -> String {
                     i += 1;
                 }
             }
-        } else if c == 'r' && matches!(next, Some('"' | '#')) && !is_ident_char(chars.get(i.wrapping_sub(1))) {
+        } else if c == 'r'
+            && matches!(next, Some('"' | '#'))
+            && !is_ident_char(chars.get(i.wrapping_sub(1)))
+        {
             // A raw string: r"…", r#"…"#, with as many hashes closing as opening.
             let mut j = i + 1;
             let mut hashes = 0;
@@ -437,7 +453,10 @@ fn stage_matrix(files: &[SourceFile], violations: &mut Vec<String>) {
         };
         for (line, path) in references(&file.code, &file.module) {
             let Some(target) = path.first() else { continue };
-            if target != stage && allowed.contains_key(target.as_str()) && !may_use.contains(&target.as_str()) {
+            if target != stage
+                && allowed.contains_key(target.as_str())
+                && !may_use.contains(&target.as_str())
+            {
                 violations.push(format!(
                     "{}:{line}: stage `{stage}` names `{target}` ({}), which it may not import",
                     file.path,
@@ -588,9 +607,15 @@ fn file_system_only_at_edges(files: &[SourceFile], violations: &mut Vec<String>)
 fn no_module_globs(files: &[SourceFile], violations: &mut Vec<String>) {
     for file in files {
         for (index, line) in file.code.lines().enumerate() {
-            let crate_path = ["use crate::", "use super::", "use self::", "pub use crate::", "pub use super::"]
-                .iter()
-                .any(|prefix| line.starts_with(prefix));
+            let crate_path = [
+                "use crate::",
+                "use super::",
+                "use self::",
+                "pub use crate::",
+                "pub use super::",
+            ]
+            .iter()
+            .any(|prefix| line.starts_with(prefix));
             if crate_path && line.trim_end().ends_with("::*;") {
                 violations.push(format!(
                     "{}:{}: glob import of a module of the crate; name what is used, or qualify it (`hir::Expr`)",

@@ -554,4 +554,3 @@ impl Lowering<'_> {
         hir::ExprKind::Vector(elements)
     }
 }
-
