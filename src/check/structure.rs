@@ -563,12 +563,14 @@ impl TreeWalk<'_> {
                 if self.reported {
                     return;
                 }
-                let mut scope = values.clone();
-                if let (Some(array), Some(element)) = (&instance.array, element)
-                    && let Some(slot) = scope.get_mut(array.var.index())
-                {
-                    *slot = Some(element);
-                }
+                // The array's variable is bound in place and unbound after, not in a copy
+                // of every local per element: a copy made the walk O(instances × locals).
+                let bound = match (&instance.array, element) {
+                    (Some(array), Some(element)) => values
+                        .get_mut(array.var.index())
+                        .map(|slot| (array.var.index(), slot.replace(element))),
+                    _ => None,
+                };
                 let child_args: Vec<(hir::LocalId, Option<Value>)> = instance
                     .args
                     .iter()
@@ -578,12 +580,17 @@ impl TreeWalk<'_> {
                             ConstEnv {
                                 program: self.program,
                                 block: Some(block_id),
-                                locals: Some(&scope),
+                                locals: Some(&values),
                             },
                         );
                         Some((arg.target?, value))
                     })
                     .collect();
+                if let Some((index, previous)) = bound
+                    && let Some(slot) = values.get_mut(index)
+                {
+                    *slot = previous;
+                }
                 self.visit(child, &child_args, depth + 1);
             }
         }
