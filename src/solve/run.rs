@@ -459,10 +459,18 @@ impl Runner<'_> {
             return Ok(None);
         };
         let after = self.evaluator.slots()[slot];
+        // A signal that was exactly on its threshold (a ball dropped from the ground) has
+        // crossed once it is strictly past it: the condition became true inside the step.
         let crossed = if rising {
-            before < 0.0 && after >= 0.0
+            (before < 0.0 && after >= 0.0) || (before == 0.0 && after > 0.0)
         } else {
-            before > 0.0 && after <= 0.0
+            (before > 0.0 && after <= 0.0) || (before == 0.0 && after < 0.0)
+        };
+        // Located from just on the side it left, so the bracket has a sign change.
+        let before = match (before == 0.0, rising) {
+            (true, true) => -f64::MIN_POSITIVE,
+            (true, false) => f64::MIN_POSITIVE,
+            (false, _) => before,
         };
         if !crossed {
             self.crossing_value = Some(after);

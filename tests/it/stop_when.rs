@@ -61,3 +61,18 @@ fn a_condition_on_its_boundary_at_the_start_waits_for_its_crossing() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_condition_that_leaves_its_boundary_at_the_start_stops_at_once() {
+    // Down at 1 m/s from 0 m: below the ground from the first instant after t0.
+    let (code, stderr, rows) = run_sim("dropped");
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("stopped by its condition"), "{stderr}");
+    let last = rows.last().expect("rows");
+    assert!(
+        last[0] > 0.0 && last[0] < 1e-9,
+        "stopped at {} s: {stderr}",
+        last[0]
+    );
+    assert!(last[1] <= 0.0 && last[1] > -1e-9, "{last:?}");
+}
