@@ -15,19 +15,7 @@
 
 use std::time::{Duration, Instant};
 
-use blk::resolve::{RootSource, SourceLoader};
-
-/// No files: the generated model is the only root, and it imports nothing.
-struct NoFiles;
-
-impl SourceLoader for NoFiles {
-    fn read(&self, path: &std::path::Path) -> std::io::Result<Vec<u8>> {
-        Err(std::io::Error::new(
-            std::io::ErrorKind::NotFound,
-            format!("no file system here ({})", path.display()),
-        ))
-    }
-}
+use blk::resolve::{NoFiles, RootSource};
 
 /// The generated models' shared leaf: one state, one input with a default, one output.
 const CELL: &str = "block Cell {

@@ -119,17 +119,8 @@ mod tests {
         crate::resolve::hir::Program,
         crate::check::Checked,
     ) {
-        struct NoFiles;
-        impl crate::resolve::SourceLoader for NoFiles {
-            fn read(&self, path: &std::path::Path) -> std::io::Result<Vec<u8>> {
-                Err(std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    path.display().to_string(),
-                ))
-            }
-        }
         let loaded = crate::resolve::load(
-            &NoFiles,
+            &crate::resolve::NoFiles,
             &[crate::resolve::RootSource::Text {
                 name: name.to_string(),
                 text: text.to_string(),

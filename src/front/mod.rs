@@ -64,17 +64,8 @@ pub fn analyze_loaded(mut loaded: Loaded) -> Analysis {
 
 /// Analyze one text with no files behind it (tests, fuzzing). Imports of files fail.
 pub fn analyze_text(name: &str, text: &str) -> Analysis {
-    struct NoFiles;
-    impl SourceLoader for NoFiles {
-        fn read(&self, path: &std::path::Path) -> std::io::Result<Vec<u8>> {
-            Err(std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                format!("no file system here ({})", path.display()),
-            ))
-        }
-    }
     analyze(
-        &NoFiles,
+        &crate::resolve::NoFiles,
         &[RootSource::Text {
             name: name.to_string(),
             text: text.to_string(),

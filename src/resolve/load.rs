@@ -49,6 +49,19 @@ pub trait SourceLoader {
     }
 }
 
+/// A loader with no files behind it: texts given as roots are all there is, and every
+/// `use` or `table()` of a file fails (tests, benchmarks, fuzzing, `front::analyze_text`).
+pub struct NoFiles;
+
+impl SourceLoader for NoFiles {
+    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+        Err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            format!("no file system here ({})", path.display()),
+        ))
+    }
+}
+
 /// A file read through the loader (a root, an imported file or a table), as the provenance
 /// of an output lists it.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -14,5 +14,7 @@ pub mod query;
 pub mod stdlib;
 
 pub use builtins::Builtin;
-pub use load::{InputFile, Loaded, MAX_FILE_BYTES, RootSource, SourceLoader, load, normalize};
+pub use load::{
+    InputFile, Loaded, MAX_FILE_BYTES, NoFiles, RootSource, SourceLoader, load, normalize,
+};
 pub use lower::resolve;

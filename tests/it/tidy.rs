@@ -547,14 +547,12 @@ fn find_circle(
                 while let Some(before) = previous.get(path.last().map_or("", String::as_str)) {
                     path.push(before.clone());
                 }
+                // The walk back ends on `start` itself (`start` is never in `previous`).
                 path.reverse();
-                if path.first().map(String::as_str) != Some(start) {
-                    path.insert(0, start.to_string());
-                }
                 path.push(start.to_string());
                 return Some(path);
             }
-            if next != start && !previous.contains_key(next) {
+            if !previous.contains_key(next) {
                 previous.insert(next.clone(), node.clone());
                 queue.push_back(next.clone());
             }
